@@ -1,0 +1,193 @@
+"""Robot models: the built-in arms and user-supplied MJCF or URDF files."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from .chain import Chain
+from .errors import ModelError, UnknownNameError
+from .kinematics import Kinematics
+
+MODELS = Path(__file__).resolve().parent / "models"
+
+POSE_ROWS = (0, 1, 2, 3, 4, 5)
+POSITION_ROWS = (0, 1, 2)
+PLANAR_ROWS = (0, 1)
+DEFAULT_VELOCITY_LIMIT = np.pi  # [rad/s], when a model gives none
+UNLIMITED_HINGE = np.pi  # [rad], the range used to sample an unlimited hinge
+UNLIMITED_SLIDE = 1.0  # [m]
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """A built-in robot: its MJCF file, its task, and a one-line description."""
+
+    name: str
+    file: str
+    task_rows: tuple[int, ...]
+    description: str
+
+
+BUILTIN: dict[str, RobotSpec] = {
+    s.name: s
+    for s in (
+        RobotSpec("planar2", "planar2.xml", PLANAR_ROWS, "2-link planar arm (1.0, 0.8 m), closed-form IK"),
+        RobotSpec("planar3", "planar3.xml", PLANAR_ROWS, "3-link planar arm (1.0, 0.8, 0.6 m), redundant for position"),
+        RobotSpec("ur5e", "ur5e.xml", POSE_ROWS, "Universal Robots UR5e, UR's DH parameters"),
+        RobotSpec("panda", "panda.xml", POSE_ROWS, "Franka Emika Panda, official kinematics and limits"),
+        RobotSpec("iiwa7", "iiwa7.xml", POSE_ROWS, "KUKA LBR iiwa 7 R800, kinematics of pybullet_data's model"),
+    )
+}
+
+
+def names() -> list[str]:
+    """The built-in robots' names, sorted."""
+    return sorted(BUILTIN)
+
+
+def _one_line(msg: str) -> str:
+    return " ".join(str(msg).split())
+
+
+def _compile(path: Path, ee_site: str) -> tuple[mujoco.MjModel, int]:
+    """Compile an MJCF or URDF file; for a URDF, ``ee_site`` may name a link (a site is added there)."""
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+    except Exception as e:  # MuJoCo raises ValueError with "XML Error: ... line N"
+        raise ModelError(f"cannot load robot model {path}: {_one_line(e)}") from None
+    site_names = [s.name for s in spec.sites if s.name]
+    if ee_site not in site_names:
+        body = spec.body(ee_site) if path.suffix.lower() == ".urdf" else None
+        if body is None:
+            where = f"in {path}"
+            if path.suffix.lower() == ".urdf":
+                links = [b.name for b in spec.bodies if b.name and b.name != "world"]
+                raise UnknownNameError("ee_site", ee_site, site_names + links, where)
+            raise UnknownNameError("ee_site", ee_site, site_names, where)
+        body.add_site(name=ee_site, pos=[0.0, 0.0, 0.0])
+    try:
+        model = spec.compile()
+    except Exception as e:
+        raise ModelError(f"cannot compile robot model {path}: {_one_line(e)}") from None
+    return model, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, ee_site)
+
+
+class Robot:
+    """A robot arm: its MuJoCo model, joint limits, home pose and end-effector site.
+
+    Attributes:
+        name: the robot's name (the built-in name, or the file's stem).
+        dof: number of joints (hinge or slide).
+        joint_limits: (dof, 2) [rad or m], read-only.
+        velocity_limits: (dof,) [rad/s or m/s], read-only.
+        home: (dof,) a comfortable configuration inside the limits, read-only.
+        model: the ``mujoco.MjModel``.
+        path: the model file.
+        ee_site: the end-effector site's name.
+        task_rows: rows of the Jacobian the task uses (see :class:`Kinematics`).
+    """
+
+    def __init__(self, name: str, path: Path, ee_site: str = "ee", task_rows=None, description: str = ""):
+        self.name = name
+        self.path = Path(path)
+        self.ee_site = ee_site
+        self.description = description
+        self.model, self.site_id = _compile(self.path, ee_site)
+        m = self.model
+        joints = [j for j in range(m.njnt) if int(m.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))]
+        if len(joints) != m.njnt:
+            raise ModelError(f"robot model {self.path} has ball or free joints; only hinge and slide joints are supported")
+        if not joints:
+            raise ModelError(f"robot model {self.path} has no joints")
+        self.joint_ids = tuple(joints)
+        self.joint_names = tuple(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"joint{j}" for j in joints)
+        self.qpos_adr = tuple(int(m.jnt_qposadr[j]) for j in joints)
+        self.dof_adr = tuple(int(m.jnt_dofadr[j]) for j in joints)
+        self.dof = len(joints)
+        lim = np.empty((self.dof, 2))
+        for i, j in enumerate(joints):
+            if m.jnt_limited[j]:
+                lim[i] = m.jnt_range[j]
+            else:
+                w = UNLIMITED_HINGE if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE) else UNLIMITED_SLIDE
+                lim[i] = (-w, w)
+        lim.setflags(write=False)
+        self.joint_limits = lim
+        vel = np.full(self.dof, DEFAULT_VELOCITY_LIMIT)
+        vid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, "velocity_limits")
+        if vid >= 0 and m.numeric_size[vid] == self.dof:
+            adr = m.numeric_adr[vid]
+            vel = np.array(m.numeric_data[adr:adr + self.dof], dtype=float)
+        vel.setflags(write=False)
+        self.velocity_limits = vel
+        key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
+        home = np.array(m.key_qpos[key][list(self.qpos_adr)] if key >= 0 else m.qpos0[list(self.qpos_adr)], dtype=float)
+        home = np.clip(home, lim[:, 0], lim[:, 1])
+        home.setflags(write=False)
+        self.home = home
+        if task_rows is None:
+            task_rows = self._guess_task_rows()
+        self.task_rows = tuple(task_rows)
+        self.position_only = len(self.task_rows) < 6
+
+    def _guess_task_rows(self) -> tuple[int, ...]:
+        """Planar when every joint is a hinge about world z at home; position-only below 6 joints."""
+        J = Kinematics(self).jacobian(self.home)
+        if self.dof >= 6:
+            return POSE_ROWS
+        if np.allclose(J[3:5], 0.0, atol=1e-12) and np.allclose(J[2], 0.0, atol=1e-12):
+            return PLANAR_ROWS
+        return POSITION_ROWS
+
+    def kinematics(self) -> Kinematics:
+        """A new MuJoCo-backed kinematics object (one MjData of its own)."""
+        return Kinematics(self)
+
+    @cached_property
+    def _chain(self) -> Chain:
+        return Chain(self.model, self.site_id, self.qpos_adr)
+
+    def chain(self) -> Chain:
+        """The hierarchical link model, the second implementation of the kinematics."""
+        return self._chain
+
+    def random_q(self, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
+        """Configurations drawn uniformly within the joint limits: (dof,) or (n, dof)."""
+        lo, hi = self.joint_limits[:, 0], self.joint_limits[:, 1]
+        size = (self.dof,) if n is None else (n, self.dof)
+        return rng.uniform(lo, hi, size=size)
+
+    def __repr__(self):
+        return f"Robot({self.name!r}, dof={self.dof})"
+
+
+def load(name_or_path: str | os.PathLike, ee_site: str = "ee", task_rows=None) -> Robot:
+    """Load a built-in robot by name, or any MJCF or URDF file by path.
+
+    Args:
+        name_or_path: a built-in name (see :func:`names`) or a path to a .xml or .urdf file.
+        ee_site: the end-effector site; in a URDF it may name a link, at whose origin a site is added.
+        task_rows: override the task rows (see :class:`Kinematics`).
+
+    Raises:
+        UnknownNameError: the name is not a built-in robot, or the site does not exist.
+        ModelError: the file is missing or MuJoCo cannot compile it.
+    """
+    if isinstance(name_or_path, str) and name_or_path in BUILTIN:
+        spec = BUILTIN[name_or_path]
+        return Robot(spec.name, MODELS / spec.file, ee_site, spec.task_rows if task_rows is None else task_rows,
+                     spec.description)
+    text = os.fspath(name_or_path)
+    path = Path(text)
+    looks_like_file = path.suffix.lower() in (".xml", ".urdf", ".mjcf") or os.sep in text or "/" in text
+    if not looks_like_file:
+        raise UnknownNameError("robot", text, names())
+    if not path.is_file():
+        raise ModelError(f"robot model file not found: {text}")
+    return Robot(path.stem, path, ee_site, task_rows, f"user model {path.name}")

@@ -1,0 +1,268 @@
+"""The solver interface, the result type, parameter validation and the registry.
+
+A solver is a small class. Differential methods (:class:`DifferentialSolver`) write only
+``step(J, e, q) -> dq``; the one loop here owns the error twist, the step-size limit, joint
+limits, convergence, history and the iteration cap.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, ClassVar
+
+import numpy as np
+
+from robots.errors import InputError, UnknownNameError
+from robots.spatial import Pose, so3_log
+
+STATUSES = ("converged", "max_iters", "singular", "unreachable", "error", "timeout")
+LIMIT_MODES = ("clamp", "ignore")
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """The outcome of one solve. Frozen and flat: every field maps to a CSV column.
+
+    Attributes:
+        q: the returned configuration (dof,) [rad]; always finite.
+        success: the solver's own verdict (the harness re-checks it with MuJoCo FK).
+        iterations: iterations taken (joint steps applied).
+        pos_err: final position error [m].
+        rot_err: final rotation error [rad]; 0 for position-only robots.
+        status: one of ``STATUSES``.
+        history: (iterations + 1, 3) per-iteration pos_err [m], rot_err [rad], |dq| [rad]
+            (|dq| of the step taken after that error was measured; 0 on the last row); or None.
+        restarts: restarts used (0 for a single run).
+        message: a human-readable note (error text, why it stopped).
+    """
+
+    q: np.ndarray
+    success: bool
+    iterations: int
+    pos_err: float
+    rot_err: float
+    status: str
+    history: np.ndarray | None = None
+    restarts: int = 0
+    message: str = ""
+
+    def __post_init__(self):
+        if self.status not in STATUSES:
+            raise ValueError(f"status {self.status!r} not in {STATUSES}")
+
+    @property
+    def max_dq_norm(self) -> float:
+        """The largest joint step |dq| [rad] taken in the solve (0 without history)."""
+        if self.history is None or len(self.history) == 0:
+            return 0.0
+        return float(np.max(self.history[:, 2]))
+
+
+class SingularStep(Exception):
+    """Raised by a ``step`` when the Jacobian is singular and the method cannot go on."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """A solver parameter: default, a validity check, and the valid range in words."""
+
+    default: Any
+    check: Callable[[Any], bool]
+    valid: str
+    doc: str = ""
+
+
+def positive(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x > 0
+
+
+def nonnegative(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x >= 0
+
+
+def positive_or_inf(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and not math.isnan(x) and x > 0
+
+
+def positive_int(x) -> bool:
+    return isinstance(x, (int, np.integer)) and not isinstance(x, bool) and x > 0
+
+
+def one_of(*choices):
+    return lambda x: x in choices
+
+
+REGISTRY: dict[str, type["Solver"]] = {}
+
+
+def register(cls: type["Solver"]) -> type["Solver"]:
+    """Class decorator: add a solver class to the registry under ``cls.name``."""
+    if cls.name in REGISTRY:
+        raise RuntimeError(f"solver {cls.name!r} registered twice")
+    REGISTRY[cls.name] = cls
+    return cls
+
+
+class Solver:
+    """Base of every IK solver.
+
+    Subclasses set ``name``, ``description``, ``family`` and ``PARAMS``, and implement
+    :meth:`solve` (or, for differential methods, ``step``).
+    """
+
+    name: ClassVar[str] = ""
+    description: ClassVar[str] = ""
+    family: ClassVar[str] = ""
+    PARAMS: ClassVar[dict[str, Param]] = {}
+    peer: ClassVar[bool] = False
+
+    def __init__(self, **params):
+        spec = self.param_spec()
+        unknown = set(params) - set(spec)
+        if unknown:
+            bad = sorted(unknown)[0]
+            raise UnknownNameError(f"parameter of solver {self.name!r}:", bad, spec)
+        values = {}
+        for key, p in spec.items():
+            v = params.get(key, p.default)
+            if key in params and not p.check(v):
+                raise InputError(f"solver {self.name!r}: {key}={v!r} is invalid; valid: {p.valid}")
+            values[key] = v
+        self.params = values
+        for key, v in values.items():
+            setattr(self, key, v)
+        self.validate()
+
+    @classmethod
+    def param_spec(cls) -> dict[str, Param]:
+        spec: dict[str, Param] = {}
+        for klass in reversed(cls.__mro__):
+            spec.update(getattr(klass, "PARAMS", {}) or {})
+        return spec
+
+    def validate(self) -> None:
+        """Cross-parameter checks; raise InputError. Called once at construction."""
+
+    @classmethod
+    def available(cls) -> tuple[bool, str]:
+        """(True, "") when the solver can run here; else (False, how to make it available)."""
+        return True, ""
+
+    def supports(self, kin) -> tuple[bool, str]:
+        """(True, "") when the solver applies to this robot; else (False, why not)."""
+        return True, ""
+
+    def solve(self, kin, target: Pose, q0, tol_pos: float = 1e-4, tol_rot: float = 1e-3,
+              max_iters: int = 200, *, seed: int | None = None, record: bool = True,
+              deadline_ns: int | None = None) -> IKResult:
+        raise NotImplementedError
+
+    def __repr__(self):
+        args = ", ".join(f"{k}={v!r}" for k, v in self.params.items())
+        return f"{type(self).__name__}({args})"
+
+
+def error_twist(p_target, R_target, p, R, out: np.ndarray) -> np.ndarray:
+    """Fill ``out`` (6,) with the error twist: position p_t - p [m], rotation log(R_t R^T) [rad]."""
+    out[:3] = p_target - p
+    out[3:] = so3_log(R_target @ R.T)
+    return out
+
+
+class DifferentialSolver(Solver):
+    """A method that maps the Jacobian and the error twist to a joint step.
+
+    The shared loop, per iteration: FK and Jacobian at q; the error twist e (6,) restricted
+    to the task rows; convergence test (pos_err <= tol_pos AND rot_err <= tol_rot, rotation
+    ignored for position-only robots); dq = step(J, e, q); a non-finite dq ends the solve with
+    status "error" keeping the last finite q; dq is scaled to |dq| <= max_step; q += dq, then
+    clamped to the joint limits (``limits="clamp"``) or not (``limits="ignore"``).
+    """
+
+    family = "differential"
+    PARAMS = {
+        "max_step": Param(1.0, positive_or_inf, "> 0 (inf to disable)", "largest |dq| per iteration [rad]"),
+        "limits": Param("clamp", one_of(*LIMIT_MODES), " or ".join(LIMIT_MODES), "joint-limit handling"),
+    }
+
+    def reset(self, kin, target: Pose, q0: np.ndarray) -> None:
+        """Per-solve setup (buffers sized to the robot); called before the loop."""
+
+    def step(self, J: np.ndarray, e: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Joint step dq (dof,) from the task Jacobian J (m, dof) and task error e (m,)."""
+        raise NotImplementedError
+
+    def jacobian_for(self, J6: np.ndarray, e6: np.ndarray) -> np.ndarray:
+        """The Jacobian the step uses; the alternative Jacobian overrides this."""
+        return J6
+
+    def solve(self, kin, target: Pose, q0, tol_pos: float = 1e-4, tol_rot: float = 1e-3,
+              max_iters: int = 200, *, seed: int | None = None, record: bool = True,
+              deadline_ns: int | None = None) -> IKResult:
+        rows = list(kin.task_rows)
+        full = len(rows) == 6
+        position_only = kin.position_only
+        lo, hi = kin.joint_limits[:, 0], kin.joint_limits[:, 1]
+        clamp = self.limits == "clamp"
+        q = np.array(q0, dtype=float)
+        if clamp:
+            np.clip(q, lo, hi, out=q)
+        pt, Rt = target.p, target.R
+        e6 = np.zeros(6)
+        hist = np.zeros((max_iters + 1, 3)) if record else None
+        self.reset(kin, target, q)
+        max_step = self.max_step
+        status, message, it = "max_iters", "", 0
+        pos_err = rot_err = math.inf
+        while True:
+            p, R, J6 = kin.fk_jacobian(q)
+            e6[:3] = pt - p
+            if position_only:
+                e6[3:] = 0.0
+                rot_err = 0.0
+            else:
+                e6[3:] = so3_log(Rt @ R.T)
+                rot_err = math.sqrt(e6[3] * e6[3] + e6[4] * e6[4] + e6[5] * e6[5])
+            pos_err = math.sqrt(e6[0] * e6[0] + e6[1] * e6[1] + e6[2] * e6[2])
+            if record:
+                hist[it, 0] = pos_err
+                hist[it, 1] = rot_err
+            if pos_err <= tol_pos and rot_err <= tol_rot:
+                status = "converged"
+                break
+            if it >= max_iters:
+                break
+            if deadline_ns is not None and time.perf_counter_ns() > deadline_ns:
+                status, message = "timeout", "per-solve time budget exceeded"
+                break
+            J = self.jacobian_for(J6, e6)
+            if full:
+                Jt, et = J, e6
+            else:
+                Jt, et = J[rows], e6[rows]
+            try:
+                dq = self.step(Jt, et, q)
+            except SingularStep as exc:
+                status, message = "singular", str(exc)
+                break
+            except np.linalg.LinAlgError as exc:
+                status, message = "singular", f"linear solve failed: {exc}"
+                break
+            n = float(np.sqrt(dq @ dq))
+            if not math.isfinite(n):
+                status, message = "error", "step produced a non-finite dq; kept the last finite q"
+                break
+            if n > max_step:
+                dq = dq * (max_step / n)
+                n = max_step
+            if record:
+                hist[it, 2] = n
+            q += dq
+            if clamp:
+                np.clip(q, lo, hi, out=q)
+            it += 1
+        return IKResult(
+            q=q.copy(), success=status == "converged", iterations=it, pos_err=pos_err, rot_err=rot_err,
+            status=status, history=hist[: it + 1].copy() if record else None, message=message)
