@@ -137,10 +137,21 @@ class Robot:
         self.position_only = len(self.task_rows) < 6
 
     def _guess_task_rows(self) -> tuple[int, ...]:
-        """Planar when every joint is a hinge about world z at home; position-only below 6 joints."""
-        J = Kinematics(self).jacobian(self.home)
+        """Planar when every joint is a hinge about world z at home; position-only below 6 joints.
+
+        Computed on a scratch MjData, not through :class:`Kinematics`, which reads the task rows
+        this method is deciding.
+        """
         if self.dof >= 6:
             return POSE_ROWS
+        m = self.model
+        d = mujoco.MjData(m)
+        d.qpos[list(self.qpos_adr)] = self.home
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        jac = np.zeros((6, m.nv))
+        mujoco.mj_jacSite(m, d, jac[:3], jac[3:], self.site_id)
+        J = jac[:, list(self.dof_adr)]
         if np.allclose(J[3:5], 0.0, atol=1e-12) and np.allclose(J[2], 0.0, atol=1e-12):
             return PLANAR_ROWS
         return POSITION_ROWS
