@@ -24,10 +24,11 @@ def so3_log(R: np.ndarray) -> np.ndarray:
         return 0.5 * v  # first order: R ~ I + [w]x
     if angle < np.pi - 1e-4:
         return v * (angle / (2.0 * sin))
-    # Near pi: R + I = 2 a a^T (1 - cos) / ... take the axis from the largest column of R + I.
+    # Near pi: sym(R) - cos I = (1 - cos) a a^T, so its largest column is a multiple of the axis a;
+    # normalise it, and take the sign from the skew part (any sign is right at exactly pi).
     B = (R + R.T) * 0.5 - cos * np.eye(3)
     i = int(np.argmax(np.diag(B)))
-    axis = B[:, i] / np.sqrt(B[i, i])
+    axis = B[:, i] / np.linalg.norm(B[:, i])
     if axis @ v < 0:
         axis = -axis
     return axis * angle
