@@ -80,17 +80,24 @@ def matrix_to_quat(R: np.ndarray) -> np.ndarray:
 
 
 def slerp(q0: np.ndarray, q1: np.ndarray, t: float) -> np.ndarray:
-    """Spherical linear interpolation between unit quaternions (w, x, y, z), shortest arc."""
+    """Spherical linear interpolation between unit quaternions (w, x, y, z), shortest arc.
+
+    slerp(q0, q1, t) = (sin((1 - t) theta) q0 + sin(t theta) q1) / sin(theta), where theta is the
+    angle between q0 and q1 as 4-vectors (half the rotation angle), computed as
+    2 atan2(|q1 - q0|, |q1 + q0|), accurate for small angles unlike arccos(q0 . q1); q1 is negated
+    first when q0 . q1 < 0. The rotation turns at a constant rate:
+    R(t) = R0 exp(t log(R0^T R1)).
+    """
     q0 = np.asarray(q0, float)
     q1 = np.asarray(q1, float)
-    d = float(q0 @ q1)
-    if d < 0:
-        q1, d = -q1, -d
-    if d > 0.9995:
+    if float(q0 @ q1) < 0:
+        q1 = -q1
+    theta = 2.0 * float(np.arctan2(np.linalg.norm(q1 - q0), np.linalg.norm(q1 + q0)))
+    if theta < 1e-6:  # normalised lerp: its deviation from slerp is O(theta^3) < 1e-18 here
         q = q0 + t * (q1 - q0)
         return q / np.linalg.norm(q)
-    theta = np.arccos(d)
-    return (np.sin((1 - t) * theta) * q0 + np.sin(t * theta) * q1) / np.sin(theta)
+    q = (np.sin((1 - t) * theta) * q0 + np.sin(t * theta) * q1) / np.sin(theta)
+    return q / np.linalg.norm(q)
 
 
 @dataclass(frozen=True)
