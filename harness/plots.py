@@ -1,0 +1,453 @@
+"""Figures of a run: convergence, speed against success, singularity behaviour, and the arm itself.
+
+``ikbench plot DIR`` calls :func:`plot_run`, which reads the CSVs that ``ikbench run`` wrote
+into DIR and writes the figures beside them:
+
+- ``convergence.png``: position and rotation error against iteration, the median and the
+  interquartile band per solver, log scale, one panel per robot (from ``histories.csv``).
+- ``speed_success.png``: median time per solve (log x) against success rate with its 95 %
+  Wilson interval, one point per solver, one panel per robot and suite (from ``summary.csv``).
+- ``singularity.png``: the largest joint step against manipulability per solver, along the
+  trajectory suite (``frames.csv``) and the near-singular suite (``trials.csv``).
+- ``arm_<robot>.gif``: a MuJoCo rendering of one trajectory trial per robot, the target drawn
+  as a sphere (see :mod:`harness.animate`).
+
+Plotting only reads the CSVs; it never writes to them. matplotlib runs on its Agg backend, so
+no display is needed.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from robots.errors import RunError
+
+try:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
+except ModuleNotFoundError as _e:  # the plots extra is not installed
+    if _e.name != "matplotlib":
+        raise
+    plt = None
+
+PLOTS_HINT = "pip install 'ikbench[plots]'"
+REQUIRED = ("trials.csv", "summary.csv")
+LOG_FLOOR = 1e-12  # [m] or [rad]: errors below this (an exact 0) are drawn at this floor on log axes
+DPI = 100
+PANEL_W, PANEL_H = 4.2, 3.4  # [in] one panel
+CONVERGENCE_SUITE = "reachable"  # histories of this suite, when it is in the run
+NO_SPEED_SUITES = ("unreachable",)  # suites where success is not the point of the comparison
+
+
+def require_matplotlib() -> None:
+    """Raise :class:`RunError` with the install hint when matplotlib or imageio is missing."""
+    missing = []
+    if plt is None:
+        missing.append("matplotlib")
+    try:
+        import imageio  # noqa: F401
+    except ModuleNotFoundError:
+        missing.append("imageio")
+    if missing:
+        raise RunError(f"plotting needs {' and '.join(missing)}: {PLOTS_HINT}")
+
+
+@dataclass
+class RunData:
+    """The tables of one run directory (``histories`` and ``frames`` may be None)."""
+
+    dir: Path
+    trials: pd.DataFrame
+    summary: pd.DataFrame
+    histories: pd.DataFrame | None = None
+    frames: pd.DataFrame | None = None
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def robots(self) -> list[str]:
+        """The robots of the run, in order of first appearance in summary.csv."""
+        return list(dict.fromkeys(self.summary["robot"]))
+
+    @property
+    def solvers(self) -> list[str]:
+        """Every solver of the run, sorted (the order of colours in every figure)."""
+        return sorted(set(self.summary["solver"]))
+
+
+def _read_csv(path: Path, columns: tuple[str, ...]) -> pd.DataFrame:
+    try:
+        df = pd.read_csv(path)
+    except pd.errors.EmptyDataError:
+        raise RunError(f"{path} is empty; not an ikbench run directory?") from None
+    except (pd.errors.ParserError, UnicodeDecodeError) as e:
+        raise RunError(f"cannot read {path}: {' '.join(str(e).split())}") from None
+    missing = [c for c in columns if c not in df.columns]
+    if missing:
+        raise RunError(f"{path} lacks column(s) {', '.join(missing)}; not written by ikbench run?")
+    return df
+
+
+TRIAL_COLUMNS = ("robot", "solver", "suite", "trial", "success", "time_s", "max_dq_norm", "min_manipulability")
+SUMMARY_COLUMNS = ("robot", "solver", "suite", "n", "success_rate", "success_ci_low", "success_ci_high",
+                   "time_median_s")
+HISTORY_COLUMNS = ("robot", "solver", "suite", "trial", "iter", "pos_err", "rot_err", "dq_norm")
+FRAME_COLUMNS = ("robot", "solver", "suite", "trial", "frame", "pos_err", "rot_err", "dq_norm", "manipulability")
+
+
+def load_run(run_dir) -> RunData:
+    """Read a run directory written by ``ikbench run``.
+
+    Raises:
+        RunError: DIR does not exist, is not a directory, or lacks trials.csv / summary.csv,
+            or one of its CSVs is unreadable or lacks a column the figures need.
+    """
+    d = Path(run_dir)
+    if not d.exists():
+        raise RunError(f"run directory {str(d)!r} does not exist")
+    if not d.is_dir():
+        raise RunError(f"{str(d)!r} is not a directory")
+    missing = [f for f in REQUIRED if not (d / f).is_file()]
+    if missing:
+        raise RunError(f"no {' or '.join(missing)} in {str(d)!r}; not an ikbench run directory?")
+    trials = _read_csv(d / "trials.csv", TRIAL_COLUMNS)
+    summary = _read_csv(d / "summary.csv", SUMMARY_COLUMNS)
+    if summary.empty:
+        raise RunError(f"{d / 'summary.csv'} has no rows")
+    histories = _read_csv(d / "histories.csv", HISTORY_COLUMNS) if (d / "histories.csv").is_file() else None
+    frames = _read_csv(d / "frames.csv", FRAME_COLUMNS) if (d / "frames.csv").is_file() else None
+    meta = {}
+    if (d / "run.json").is_file():
+        try:
+            meta = json.loads((d / "run.json").read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise RunError(f"cannot read {d / 'run.json'}: {e}") from None
+    return RunData(d, trials, summary, histories, frames, meta)
+
+
+# ------------------------------------------------------------------------------------------------
+# helpers
+
+
+def solver_colours(solvers: list[str]) -> dict[str, tuple]:
+    """A fixed colour per solver (tab10, then tab20 beyond ten solvers), the same in every figure."""
+    cmap = plt.get_cmap("tab10" if len(solvers) <= 10 else "tab20")
+    return {s: cmap(i % cmap.N) for i, s in enumerate(solvers)}
+
+
+def _position_only(robot: str, frame: pd.DataFrame | None = None) -> bool:
+    """True for a position-only robot: a built-in planar arm, or rotation errors that are all 0."""
+    import robots
+
+    if robot in robots.names():
+        return bool(robots.load(robot).position_only)
+    if frame is not None and "rot_err" in frame:
+        r = frame["rot_err"].to_numpy(float)
+        return bool(np.all(~np.isfinite(r) | (r == 0)))
+    return False
+
+
+def _tolerances(meta: dict) -> tuple[float | None, float | None]:
+    """tol_pos [m], tol_rot [rad] from run.json, wherever the runner put them."""
+    found = {}
+
+    def walk(x):
+        if isinstance(x, dict):
+            for k, v in x.items():
+                key = str(k).replace("-", "_")
+                if key in ("tol_pos", "tol_rot") and isinstance(v, (int, float)) and key not in found:
+                    found[key] = float(v)
+                else:
+                    walk(v)
+
+    walk(meta)
+    return found.get("tol_pos"), found.get("tol_rot")
+
+
+LEGEND_COLUMNS = 6
+LEGEND_ROW_H = 0.28  # [in] one row of the legend under the panels
+
+
+def _grid(nrows: int, ncols: int, n_legend: int, *, sharey="row"):
+    """A figure of nrows x ncols panels with room under them for a legend of n_legend entries."""
+    legend_h = 0.35 + LEGEND_ROW_H * math.ceil(max(n_legend, 1) / LEGEND_COLUMNS)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(max(PANEL_W * ncols, 6.4), PANEL_H * nrows + 0.6 + legend_h),
+                             squeeze=False, sharey=sharey, dpi=DPI)
+    fig._ikbench_legend_h = legend_h
+    return fig, axes
+
+
+def _legend(fig, colours: dict[str, tuple], used: list[str], extra=()):
+    """One legend for the whole figure, under the panels; then lay the panels out above it."""
+    handles = [plt.Line2D([], [], color=colours[s], marker="o", linestyle="-", label=s) for s in used]
+    handles += list(extra)
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), LEGEND_COLUMNS), frameon=False,
+               fontsize=9, bbox_to_anchor=(0.5, 0.0))
+    fig.tight_layout(rect=(0, fig._ikbench_legend_h / fig.get_figheight(), 1, 1))
+
+
+def _log_x(ax, lo: float, hi: float):
+    """Log x axis spanning at least one decade around [lo, hi], labelled at the decades only."""
+    from matplotlib.ticker import LogLocator, NullFormatter
+
+    lo, hi = lo / 2, hi * 3
+    if hi / lo < 10:
+        mid = math.sqrt(lo * hi)
+        lo, hi = mid / math.sqrt(10), mid * math.sqrt(10)
+    ax.set_xlim(lo, hi)
+    ax.xaxis.set_major_locator(LogLocator(base=10))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+
+
+def _suite_title(suites) -> str:
+    return ", ".join(sorted(set(suites)))
+
+
+def _empty(ax, text: str):
+    ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, color="0.4")
+
+
+# ------------------------------------------------------------------------------------------------
+# convergence
+
+
+def convergence_curves(h: pd.DataFrame, column: str) -> pd.DataFrame:
+    """Median and interquartile range of ``column`` at each iteration, over the trials of ``h``.
+
+    A trial that stopped before the longest one holds its last value (a converged solve stays at
+    its final error), so every iteration is summarised over the same trials.
+
+    Args:
+        h: rows of histories.csv of one robot and solver (several trials and suites).
+        column: ``pos_err`` [m] or ``rot_err`` [rad].
+
+    Returns:
+        DataFrame indexed by iteration with columns ``q25, median, q75`` and ``n`` (trials).
+    """
+    wide = h.pivot_table(index="iter", columns=["suite", "trial"], values=column, aggfunc="first")
+    wide = wide.sort_index()
+    wide = wide.reindex(range(int(wide.index.min()), int(wide.index.max()) + 1)).ffill()
+    v = wide.to_numpy(float)
+    q = np.nanquantile(v, [0.25, 0.5, 0.75], axis=1)
+    return pd.DataFrame({"q25": q[0], "median": q[1], "q75": q[2], "n": v.shape[1]}, index=wide.index)
+
+
+def convergence_figure(run: RunData) -> Figure:
+    """Position and rotation error against iteration: median line, IQR band, per solver, per robot."""
+    h = run.histories
+    if h is None or h.empty:
+        raise RunError(f"no histories.csv in {str(run.dir)!r}; the convergence figure needs the runner's histories")
+    suites = set(h["suite"])
+    if CONVERGENCE_SUITE in suites:
+        h = h[h["suite"] == CONVERGENCE_SUITE]
+    robots_ = [r for r in run.robots if r in set(h["robot"])]
+    colours = solver_colours(run.solvers)
+    tol_pos, tol_rot = _tolerances(run.meta)
+    fig, axes = _grid(2, len(robots_), len(set(h["solver"])) + 1)
+    used = []
+    for c, robot in enumerate(robots_):
+        hr = h[h["robot"] == robot]
+        pos_only = _position_only(robot, hr)
+        for r, (column, unit, tol) in enumerate((("pos_err", "m", tol_pos), ("rot_err", "rad", tol_rot))):
+            ax = axes[r, c]
+            ax.set_yscale("log")
+            ax.grid(True, which="major", alpha=0.3)
+            if r == 0:
+                ax.set_title(f"{robot}  ({_suite_title(hr['suite'])}, {hr.groupby(['suite', 'trial']).ngroups} trials)")
+            ax.set_xlabel("iteration")
+            if c == 0:
+                ax.set_ylabel(f"{'position' if r == 0 else 'rotation'} error [{unit}]")
+            if r == 1 and pos_only:
+                _empty(ax, "position-only robot:\nrotation not part of the task")
+                continue
+            for solver, g in hr.groupby("solver", sort=True):
+                cur = convergence_curves(g, column).clip(lower=LOG_FLOOR)
+                x = cur.index.to_numpy()
+                ax.fill_between(x, cur["q25"], cur["q75"], color=colours[solver], alpha=0.2, linewidth=0)
+                ax.plot(x, cur["median"], color=colours[solver], linewidth=1.6)
+                if solver not in used:
+                    used.append(solver)
+            if tol is not None:
+                ax.axhline(tol, color="0.2", linestyle="--", linewidth=0.9)
+    fig.suptitle("Convergence: median and interquartile band of the error per iteration", fontsize=12)
+    extra = [plt.Line2D([], [], color="0.2", linestyle="--", label="tolerance")] if tol_pos is not None else []
+    _legend(fig, colours, sorted(used), extra)
+    return fig
+
+
+# ------------------------------------------------------------------------------------------------
+# speed against success
+
+
+def speed_success_figure(run: RunData) -> Figure:
+    """Median time per solve (log x) against success rate with its Wilson interval, per solver.
+
+    One panel per robot (columns) and suite (rows; the unreachable suite is left out, since
+    success there is not expected). The solvers towards the top left are the Pareto front.
+    """
+    s = run.summary
+    suites = [x for x in dict.fromkeys(s["suite"]) if x not in NO_SPEED_SUITES] or list(dict.fromkeys(s["suite"]))
+    robots_ = run.robots
+    colours = solver_colours(run.solvers)
+    fig, axes = _grid(len(suites), len(robots_), len(run.solvers), sharey=True)
+    used = []
+    for r, suite in enumerate(suites):
+        for c, robot in enumerate(robots_):
+            ax = axes[r, c]
+            g = s[(s["suite"] == suite) & (s["robot"] == robot)]
+            ax.set_xscale("log")
+            ax.set_ylim(-0.04, 1.04)
+            ax.grid(True, which="both", alpha=0.3)
+            ax.set_title(f"{robot} — {suite}")
+            ax.set_xlabel("median time per solve [s]")
+            if c == 0:
+                ax.set_ylabel("success rate (95 % Wilson interval)")
+            g = g[np.isfinite(g["time_median_s"].to_numpy(float)) & (g["time_median_s"] > 0)]
+            if g.empty:
+                _empty(ax, "no timed solves")
+                continue
+            for row in g.itertuples(index=False):
+                rate = float(row.success_rate)
+                lo, hi = float(row.success_ci_low), float(row.success_ci_high)
+                ax.errorbar([row.time_median_s], [rate], yerr=[[max(rate - lo, 0)], [max(hi - rate, 0)]],
+                            fmt="o", color=colours[row.solver], markersize=6, capsize=3, elinewidth=1.2)
+                ax.annotate(row.solver, (row.time_median_s, rate), textcoords="offset points", xytext=(5, 4),
+                            fontsize=7, color=colours[row.solver])
+                if row.solver not in used:
+                    used.append(row.solver)
+            _log_x(ax, float(g["time_median_s"].min()), float(g["time_median_s"].max()))
+    n = int(s["n"].max())
+    fig.suptitle(f"Speed against success (up to {n} trials per point; top left is best)", fontsize=12)
+    _legend(fig, colours, sorted(used))
+    return fig
+
+
+# ------------------------------------------------------------------------------------------------
+# singularity behaviour
+
+
+def singularity_figure(run: RunData) -> Figure:
+    """The largest joint step against manipulability per solver, log-log, one panel per robot.
+
+    Top row: every frame of the trajectory suite (frames.csv: the joint step of the frame's solve
+    against the manipulability at its solution). Bottom row: every near-singular trial
+    (trials.csv: max_dq_norm against min_manipulability). Undamped methods show as points far
+    up on the left; damped ones stay low.
+    """
+    rows = []
+    if run.frames is not None and not run.frames.empty:
+        f = run.frames
+        rows.append(("trajectory (every frame)", f, "manipulability", "dq_norm"))
+    t = run.trials
+    t = t[t["suite"] == "near-singular"]
+    if not t.empty:
+        rows.append(("near-singular (every trial)", t, "min_manipulability", "max_dq_norm"))
+    if not rows:
+        raise RunError(f"neither frames.csv nor near-singular trials in {str(run.dir)!r}; "
+                       "the singularity figure needs the trajectory or near-singular suite")
+    robots_ = [r for r in run.robots if any(r in set(df["robot"]) for _, df, _, _ in rows)]
+    colours = solver_colours(run.solvers)
+    fig, axes = _grid(len(rows), len(robots_), len(run.solvers), sharey=False)
+    used = []
+    for r, (label, df, xcol, ycol) in enumerate(rows):
+        for c, robot in enumerate(robots_):
+            ax = axes[r, c]
+            ax.set_title(f"{robot} — {label}", fontsize=10)
+            ax.set_xlabel(f"{'min. ' if xcol.startswith('min') else ''}manipulability √det(J Jᵀ)")
+            if c == 0:
+                ax.set_ylabel(f"{'largest ' if ycol.startswith('max') else ''}joint step |Δq| [rad]")
+            ax.grid(True, which="major", alpha=0.3)
+            g = df[df["robot"] == robot]
+            x = g[xcol].to_numpy(float)
+            y = g[ycol].to_numpy(float)
+            ok = np.isfinite(x) & np.isfinite(y)
+            if not ok.any():
+                _empty(ax, "no data")
+                continue
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            for solver, gs in g[ok].groupby("solver", sort=True):
+                ax.scatter(np.maximum(gs[xcol].to_numpy(float), LOG_FLOOR), np.maximum(gs[ycol].to_numpy(float), LOG_FLOOR),
+                           s=10 if r == 0 and label.startswith("trajectory") else 18, alpha=0.6,
+                           color=colours[solver], edgecolors="none")
+                if solver not in used:
+                    used.append(solver)
+    fig.suptitle("Singularity behaviour: joint step against manipulability", fontsize=12)
+    _legend(fig, colours, sorted(used))
+    return fig
+
+
+# ------------------------------------------------------------------------------------------------
+# writing
+
+
+FIGURES = {
+    "convergence.png": convergence_figure,
+    "speed_success.png": speed_success_figure,
+    "singularity.png": singularity_figure,
+}
+
+
+def figure_png(fig: Figure) -> bytes:
+    """The figure as PNG bytes; the figure is closed."""
+    buf = io.BytesIO()
+    try:
+        fig.savefig(buf, format="png", dpi=DPI)
+    finally:
+        plt.close(fig)
+    return buf.getvalue()
+
+
+@dataclass
+class PlotOutput:
+    """What :func:`render_run` made: file name -> bytes, and file name -> why it was skipped."""
+
+    files: dict[str, bytes] = field(default_factory=dict)
+    skipped: dict[str, str] = field(default_factory=dict)
+
+
+def render_run(run: RunData, *, animate: bool = True) -> PlotOutput:
+    """Render every figure of a run in memory.
+
+    A figure whose input the run lacks (no histories, no trajectory suite) is skipped with the
+    reason; the rest are still made.
+    """
+    out = PlotOutput()
+    for name, make in FIGURES.items():
+        try:
+            out.files[name] = figure_png(make(run))
+        except RunError as e:
+            out.skipped[name] = str(e)
+    if animate:
+        from . import animate as anim
+
+        for robot in run.robots:
+            name = f"arm_{robot}.gif"
+            try:
+                out.files[name] = anim.arm_gif(run, robot)
+            except RunError as e:
+                out.skipped[name] = str(e)
+    return out
+
+
+def plot_run(run_dir, *, animate: bool = True) -> PlotOutput:
+    """Write the figures of a run beside its CSVs. Returns what was written and what was skipped.
+
+    Raises:
+        RunError: the directory is not a readable run directory, or matplotlib is missing.
+    """
+    require_matplotlib()
+    run = load_run(run_dir)
+    out = render_run(run, animate=animate)
+    for name, data in out.files.items():
+        (run.dir / name).write_bytes(data)
+    return out
