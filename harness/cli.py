@@ -29,6 +29,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
     p = sub.add_parser("list", help="robots, solvers (with availability) and suites")
     p.set_defaults(func=cmd_list)
+    from . import compare, gate  # CI gates (issue 6): their options and logic live in those modules
+    compare.add_subcommand(sub)
+    gate.add_subcommand(sub)
     return ap
 
 

@@ -1,0 +1,367 @@
+"""``ikbench compare BASE NEW``: is NEW worse than BASE, beyond noise?
+
+Both runs are read from their ``summary.csv`` (one row per robot x solver x suite). For
+every group present in both, two questions are asked, each with a rule chosen so that
+the noise of a shared machine does not count as a regression:
+
+**Reliability.** With p_b, p_n the success rates and [l_b, u_b], [l_n, u_n] their 95%
+Wilson intervals (the ``success_ci_*`` columns), the 95% interval of the drop
+d = p_b - p_n is Newcombe's hybrid score interval (Newcombe 1998, method 10), built from
+the two Wilson intervals::
+
+    L = d - sqrt((p_b - l_b)^2 + (u_n - p_n)^2)
+    U = d + sqrt((u_b - p_b)^2 + (p_n - l_n)^2)
+
+The group is **less reliable** when L > max_success_drop / 100: the drop is larger than
+the tolerated drop even at the optimistic end of its interval. A difference that the
+sample sizes cannot tell from chance (20/20 against 16/20, for example) is quiet; the
+same seed gives the same targets, so unchanged deterministic code gives d = 0 exactly.
+
+**Speed.** The time basis is ``time_norm_median`` (seconds divided by the calibration
+workload timed in the same run, so a machine that is uniformly slower does not count)
+when every compared group of both runs has it, else ``time_median_s``. With
+r = median_new / median_base on that basis, the group is **slower** when
+r > max_slowdown (a ratio, default 1.25). The median is used, not the mean or the p95,
+because the noise of a shared machine is one-sided (preemptions only ever add time) and
+the median of a group ignores up to half of its trials being hit; p95 is shown, not
+gated. The default 1.25 sits near the geometric middle of 1.0 (unchanged) and 1.5 (a
+50% slowdown): sqrt(1.5) = 1.22, so the rule tolerates run-to-run drift up to 20% either
+way before it either cries wolf on unchanged code or misses a 50% slowdown.
+
+A group's verdict is ``ok``, or ``REGRESSION`` with the reasons; groups in only one of
+the runs are listed and not judged. Exit status: 1 if any group regressed, else 0;
+bad input raises :class:`robots.errors.RunError` (exit 2).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from robots.errors import RunError
+
+SUMMARY_COLUMNS = (
+    "robot", "solver", "suite", "n", "success_rate", "success_ci_low", "success_ci_high",
+    "iters_median", "time_median_s", "time_p95_s", "time_norm_median", "pos_err_median",
+    "rot_err_median", "max_dq_norm_p95", "limit_violations",
+)
+KEY_COLUMNS = ("robot", "solver", "suite")
+NUMERIC_COLUMNS = tuple(c for c in SUMMARY_COLUMNS if c not in KEY_COLUMNS)
+# Arguments of `ikbench run` that change what a success is: runs that differ in them are not comparable.
+TOLERANCE_ARGS = ("tol_pos", "tol_rot", "strict")
+
+DEFAULT_MAX_SLOWDOWN = 1.25
+DEFAULT_MAX_SUCCESS_DROP = 1.0  # [percentage points]
+
+
+@dataclass(frozen=True)
+class Run:
+    """A run's summary as read from disk.
+
+    Attributes:
+        label: how messages name it ("BASE", "NEW", "baseline").
+        path: the summary.csv it was read from.
+        rows: (robot, solver, suite) -> {column: float or None (empty cell)}.
+        meta: run.json next to the summary, or {} when there is none.
+    """
+
+    label: str
+    path: Path
+    rows: dict[tuple[str, str, str], dict[str, float | None]]
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def suites(self) -> set[str]:
+        return {k[2] for k in self.rows}
+
+
+def load_run(path: str | Path, label: str) -> Run:
+    """Read a run directory (its summary.csv) or a summary.csv file.
+
+    Args:
+        path: a run directory or a summary.csv.
+        label: the name used in error messages ("BASE", "NEW", ...).
+
+    Raises:
+        RunError: missing files, columns other than DESIGN.md's, a malformed value, a
+            repeated group, or no rows.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise RunError(f"{label} {path}: no such file or directory")
+    if p.is_dir():
+        summary = p / "summary.csv"
+        if not summary.is_file():
+            raise RunError(f"{label} {path}: not an ikbench run (no summary.csv)")
+    else:
+        summary = p
+    try:
+        with open(summary, newline="") as f:
+            reader = csv.reader(f)
+            header = next(reader, None)
+            body = list(reader)
+    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        raise RunError(f"{label} {summary}: cannot read: {e}") from None
+    if header is None:
+        raise RunError(f"{label} {summary}: empty file (no header)")
+    if tuple(header) != SUMMARY_COLUMNS:
+        missing = [c for c in SUMMARY_COLUMNS if c not in header]
+        unexpected = [c for c in header if c not in SUMMARY_COLUMNS]
+        parts = []
+        if missing:
+            parts.append("missing " + ", ".join(missing))
+        if unexpected:
+            parts.append("unexpected " + ", ".join(unexpected))
+        if not parts:
+            parts.append("same names in another order")
+        raise RunError(f"{label} {summary}: columns do not match summary.csv: {'; '.join(parts)}")
+    rows: dict[tuple[str, str, str], dict[str, float | None]] = {}
+    for lineno, cells in enumerate(body, start=2):
+        if not cells:
+            continue
+        if len(cells) != len(SUMMARY_COLUMNS):
+            raise RunError(f"{label} {summary} line {lineno}: {len(cells)} cells, expected {len(SUMMARY_COLUMNS)}")
+        rec = dict(zip(SUMMARY_COLUMNS, cells))
+        key = (rec["robot"], rec["solver"], rec["suite"])
+        if key in rows:
+            raise RunError(f"{label} {summary} line {lineno}: {'/'.join(key)} appears twice")
+        values: dict[str, float | None] = {}
+        for c in NUMERIC_COLUMNS:
+            s = rec[c].strip()
+            if s == "" or s.lower() == "nan":
+                values[c] = None
+                continue
+            try:
+                values[c] = float(s)
+            except ValueError:
+                raise RunError(f"{label} {summary} line {lineno}: {c}={s!r} is not a number") from None
+        rows[key] = values
+    if not rows:
+        raise RunError(f"{label} {summary}: no rows")
+    meta = {}
+    run_json = summary.parent / "run.json"
+    if run_json.is_file():
+        try:
+            meta = json.loads(run_json.read_text())
+        except (OSError, ValueError) as e:
+            raise RunError(f"{label} {run_json}: not valid JSON: {e}") from None
+        if not isinstance(meta, dict):
+            raise RunError(f"{label} {run_json}: not a JSON object")
+    return Run(label, summary, rows, meta)
+
+
+def newcombe_drop_interval(p_b: float, lo_b: float, hi_b: float,
+                           p_n: float, lo_n: float, hi_n: float) -> tuple[float, float]:
+    """95% interval of the drop p_b - p_n from the two Wilson intervals (Newcombe's method 10).
+
+    Returns:
+        (L, U) with L = d - sqrt((p_b - lo_b)^2 + (hi_n - p_n)^2) and
+        U = d + sqrt((hi_b - p_b)^2 + (p_n - lo_n)^2), d = p_b - p_n (fractions, not %).
+    """
+    d = p_b - p_n
+    return (d - math.hypot(p_b - lo_b, hi_n - p_n), d + math.hypot(hi_b - p_b, p_n - lo_n))
+
+
+@dataclass(frozen=True)
+class GroupComparison:
+    """One robot x solver x suite compared; ``None`` where a value is missing."""
+
+    key: tuple[str, str, str]
+    base: dict | None
+    new: dict | None
+    basis: str
+    success_drop_pp: float | None = None
+    drop_interval_pp: tuple[float, float] | None = None
+    time_ratio: float | None = None
+    p95_ratio: float | None = None
+    reasons: tuple[str, ...] = ()
+
+    @property
+    def regressed(self) -> bool:
+        return bool(self.reasons)
+
+    @property
+    def verdict(self) -> str:
+        if self.base is None:
+            return "only in NEW"
+        if self.new is None:
+            return "only in BASE"
+        return "REGRESSION: " + "; ".join(self.reasons) if self.reasons else "ok"
+
+
+@dataclass(frozen=True)
+class Comparison:
+    base: Run
+    new: Run
+    basis: str
+    max_slowdown: float
+    max_success_drop: float
+    groups: tuple[GroupComparison, ...]
+
+    @property
+    def regressions(self) -> list[GroupComparison]:
+        return [g for g in self.groups if g.regressed]
+
+
+def _ratio(a: float | None, b: float | None) -> float | None:
+    if a is None or b is None or not b > 0 or not math.isfinite(a) or not math.isfinite(b):
+        return None
+    return a / b
+
+
+def check_thresholds(max_slowdown: float, max_success_drop: float) -> None:
+    """Raise RunError unless max_slowdown >= 1 and 0 <= max_success_drop <= 100 (finite)."""
+    if not (isinstance(max_slowdown, (int, float)) and math.isfinite(max_slowdown) and max_slowdown >= 1):
+        raise RunError(f"--max-slowdown must be a ratio >= 1 (1.25 = 25% slower), got {max_slowdown}")
+    if not (isinstance(max_success_drop, (int, float)) and 0 <= max_success_drop <= 100):
+        raise RunError(f"--max-success-drop must be in percentage points between 0 and 100, got {max_success_drop}")
+
+
+def check_comparable(base: Run, new: Run) -> None:
+    """Raise RunError when the runs cover different suites or used different tolerances."""
+    if base.suites != new.suites:
+        raise RunError(f"runs of different suites: {base.label} has {', '.join(sorted(base.suites))}; "
+                       f"{new.label} has {', '.join(sorted(new.suites))}")
+    ab, an = base.meta.get("args"), new.meta.get("args")
+    if isinstance(ab, dict) and isinstance(an, dict):
+        for k in TOLERANCE_ARGS:
+            if k in ab and k in an and ab[k] != an[k]:
+                raise RunError(f"runs with different {k}: {base.label} has {ab[k]}, {new.label} has {an[k]}")
+    if not set(base.rows) & set(new.rows):
+        raise RunError(f"no robot x solver x suite in common between {base.label} and {new.label}")
+
+
+def compare(base: Run, new: Run, max_slowdown: float = DEFAULT_MAX_SLOWDOWN,
+            max_success_drop: float = DEFAULT_MAX_SUCCESS_DROP) -> Comparison:
+    """Compare two runs group by group with the rules of this module's docstring.
+
+    Args:
+        base, new: the runs (see :func:`load_run`).
+        max_slowdown: the largest tolerated ratio of median times, new / base.
+        max_success_drop: the largest tolerated drop of success rate [percentage points].
+
+    Raises:
+        RunError: thresholds out of range, or runs that are not comparable.
+    """
+    check_thresholds(max_slowdown, max_success_drop)
+    check_comparable(base, new)
+    common = sorted(set(base.rows) & set(new.rows))
+    has_norm = all(base.rows[k]["time_norm_median"] is not None and new.rows[k]["time_norm_median"] is not None
+                   for k in common)
+    basis = "time_norm_median" if has_norm else "time_median_s"
+    groups = []
+    for key in sorted(set(base.rows) | set(new.rows)):
+        b, n = base.rows.get(key), new.rows.get(key)
+        if b is None or n is None:
+            groups.append(GroupComparison(key, b, n, basis))
+            continue
+        reasons = []
+        drop_pp = interval = None
+        pb, pn = b["success_rate"], n["success_rate"]
+        if pb is not None and pn is not None:
+            drop_pp = 100.0 * (pb - pn)
+            cis = (b["success_ci_low"], b["success_ci_high"], n["success_ci_low"], n["success_ci_high"])
+            if None not in cis:
+                lo, hi = newcombe_drop_interval(pb, cis[0], cis[1], pn, cis[2], cis[3])
+                interval = (100.0 * lo, 100.0 * hi)
+                if interval[0] > max_success_drop:
+                    reasons.append(f"success -{drop_pp:.1f} pp (95% interval of the drop "
+                                   f"{interval[0]:.1f}..{interval[1]:.1f} > {max_success_drop:g})")
+        r = _ratio(n[basis], b[basis])
+        if r is not None and r > max_slowdown:
+            reasons.append(f"time x{r:.2f} > {max_slowdown:g}")
+        groups.append(GroupComparison(key, b, n, basis, drop_pp, interval, r,
+                                      _ratio(n["time_p95_s"], b["time_p95_s"]), tuple(reasons)))
+    return Comparison(base, new, basis, max_slowdown, max_success_drop, tuple(groups))
+
+
+def _num(x: float | None, fmt: str) -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def _time_fmt(x: float | None) -> str:
+    if x is None:
+        return "-"
+    for unit, scale in (("s", 1.0), ("ms", 1e-3), ("us", 1e-6)):
+        if abs(x) >= scale:
+            return f"{x / scale:.3g}{unit}"
+    return f"{x * 1e9:.3g}ns"
+
+
+def _get(d: dict | None, col: str) -> float | None:
+    return None if d is None else d[col]
+
+
+def format_table(c: Comparison) -> str:
+    """The comparison as a fixed-width text table, one line per group, then the rules and a verdict line.
+
+    Each cell shows BASE -> NEW; "d" columns the change (percentage points, iterations) and
+    "x" columns the ratio NEW / BASE.
+    """
+    head = ("robot", "solver", "suite", "success %", "d pp", "iters med", "d", "time med", "x",
+            "time p95", "x", "norm med", "x", "verdict")
+    lines = []
+    for g in c.groups:
+        b, n = g.base, g.new
+        sb, sn = _get(b, "success_rate"), _get(n, "success_rate")
+        ib, inew = _get(b, "iters_median"), _get(n, "iters_median")
+        lines.append((
+            *g.key,
+            f"{_num(None if sb is None else 100 * sb, '.1f')} -> {_num(None if sn is None else 100 * sn, '.1f')}",
+            _num(None if g.success_drop_pp is None else 0.0 - g.success_drop_pp, "+.1f"),
+            f"{_num(ib, 'g')} -> {_num(inew, 'g')}",
+            _num(None if ib is None or inew is None else inew - ib, "+g"),
+            f"{_time_fmt(_get(b, 'time_median_s'))} -> {_time_fmt(_get(n, 'time_median_s'))}",
+            _num(_ratio(_get(n, "time_median_s"), _get(b, "time_median_s")), ".2f"),
+            f"{_time_fmt(_get(b, 'time_p95_s'))} -> {_time_fmt(_get(n, 'time_p95_s'))}",
+            _num(g.p95_ratio, ".2f"),
+            f"{_num(_get(b, 'time_norm_median'), '.4g')} -> {_num(_get(n, 'time_norm_median'), '.4g')}",
+            _num(_ratio(_get(n, "time_norm_median"), _get(b, "time_norm_median")), ".2f"),
+            g.verdict))
+    widths = [max(len(h), *(len(r[i]) for r in lines)) for i, h in enumerate(head)]
+    out = ["  ".join(h.ljust(w) for h, w in zip(head, widths)).rstrip()]
+    out += ["  ".join(v.ljust(w) for v, w in zip(r, widths)).rstrip() for r in lines]
+    judged = sum(1 for g in c.groups if g.base is not None and g.new is not None)
+    bad = len(c.regressions)
+    out.append("")
+    out.append(f"{c.base.label} {c.base.path} -> {c.new.label} {c.new.path}")
+    out.append(f"rules: slower when the {c.basis} ratio > {c.max_slowdown:g}; less reliable when the 95% "
+               f"interval of the success drop lies above {c.max_success_drop:g} pp")
+    out.append(f"{bad} of {judged} groups regressed" if bad else f"no regression in {judged} groups")
+    return "\n".join(out)
+
+
+def run_compare(base_path: str, new_path: str, max_slowdown: float = DEFAULT_MAX_SLOWDOWN,
+                max_success_drop: float = DEFAULT_MAX_SUCCESS_DROP, out=None) -> int:
+    """Load, compare, print the table to ``out`` (stdout); return the exit status (0 or 1)."""
+    import sys
+
+    check_thresholds(max_slowdown, max_success_drop)
+    c = compare(load_run(base_path, "BASE"), load_run(new_path, "NEW"), max_slowdown, max_success_drop)
+    print(format_table(c), file=out or sys.stdout)
+    return 1 if c.regressions else 0
+
+
+def _float_arg(text: str, option: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise RunError(f"{option} must be a number, got {text!r}") from None
+
+
+def add_subcommand(sub) -> None:
+    """Register ``ikbench compare`` on the CLI's subparsers (harness/cli.py calls this)."""
+    p = sub.add_parser("compare", help="compare two runs; exit 1 on a regression beyond the thresholds",
+                       description="Compare NEW against BASE per robot x solver x suite. " + __doc__.split("\n\n")[0])
+    p.add_argument("base", metavar="BASE", help="run directory or summary.csv of the reference run")
+    p.add_argument("new", metavar="NEW", help="run directory or summary.csv of the run under test")
+    p.add_argument("--max-slowdown", type=str, default=str(DEFAULT_MAX_SLOWDOWN), metavar="F",
+                   help=f"largest tolerated median-time ratio NEW/BASE (default {DEFAULT_MAX_SLOWDOWN})")
+    p.add_argument("--max-success-drop", type=str, default=str(DEFAULT_MAX_SUCCESS_DROP), metavar="P",
+                   help="largest tolerated success-rate drop in percentage points, beyond the 95%% interval "
+                        f"(default {DEFAULT_MAX_SUCCESS_DROP})")
+    p.set_defaults(func=lambda a: run_compare(a.base, a.new, _float_arg(a.max_slowdown, "--max-slowdown"),
+                                              _float_arg(a.max_success_drop, "--max-success-drop")))

@@ -1,0 +1,282 @@
+"""``ikbench gate DIR --rules FILE``: check a run against explicit rules written in TOML.
+
+A rules file (see ``results/gates.toml``)::
+
+    baseline = "baselines/quick"      # optional: a committed run, relative to this file
+
+    [[rule]]
+    name = "dls reliable"             # optional, shown in the table
+    robot = "*"                       # fnmatch pattern, or a list of them; default "*"
+    solver = ["dls", "lm"]
+    suite = "reachable"
+    success_rate = ">= 0.95"          # metric = "OP EXPRESSION"
+    iters_median = "<= 40"
+    time_norm_median = "<= 1.25 * baseline"
+
+A rule selects the run's summary rows whose robot, solver and suite match its patterns
+(all three; a missing selector matches everything) and checks every metric it names on
+every selected row. A metric is any numeric column of summary.csv. Its condition is an
+operator (``<=``, ``<``, ``>=``, ``>``, ``==``) and an arithmetic expression of numbers,
+``+ - * /``, parentheses and the name ``baseline``: the same column in the same robot x
+solver x suite row of the baseline run (the rule's own ``baseline`` key, else the file's).
+
+A check fails when the measured value is missing (an empty cell), when the expression
+needs a baseline value the baseline run does not have, or when the condition is false. A
+rule that selects no row at all fails too: a gate that checks nothing must not pass
+silently. Exit status: 1 if any check failed, else 0. A rules file that cannot be
+parsed, an unknown key (named, with the valid ones), a malformed expression, a literal
+robot or solver name that does not exist, or a DIR or baseline that is not a run raise
+:class:`robots.errors.InputError` or :class:`robots.errors.RunError` (exit 2).
+"""
+
+from __future__ import annotations
+
+import ast
+import fnmatch
+import math
+import operator
+import sys
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from robots.errors import RunError, UnknownNameError
+
+from .compare import NUMERIC_COLUMNS, Run, load_run
+
+SUITES = ("reachable", "near-singular", "unreachable", "trajectory")
+SELECTORS = ("robot", "solver", "suite")
+TOP_KEYS = ("baseline", "rule")
+RULE_KEYS = ("name", "baseline", *SELECTORS, *NUMERIC_COLUMNS)
+OPS = {"<=": operator.le, "<": operator.lt, ">=": operator.ge, ">": operator.gt, "==": operator.eq}
+_BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}
+
+
+@dataclass(frozen=True)
+class Condition:
+    """``OP EXPRESSION``; the expression is a parsed AST of numbers, + - * /, and ``baseline``."""
+
+    text: str
+    op: str
+    expr: ast.expr
+    uses_baseline: bool
+
+    def limit(self, baseline: float | None) -> float:
+        return _eval(self.expr, baseline)
+
+
+@dataclass(frozen=True)
+class Rule:
+    index: int
+    name: str
+    patterns: dict[str, tuple[str, ...]]
+    checks: tuple[tuple[str, Condition], ...]
+    baseline: Run | None
+
+    def selects(self, key: tuple[str, str, str]) -> bool:
+        return all(any(fnmatch.fnmatchcase(v, p) for p in self.patterns[s]) for s, v in zip(SELECTORS, key))
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    rule: str
+    key: tuple[str, str, str] | None
+    metric: str
+    measured: float | None
+    condition: str
+    limit: float | None
+    passed: bool
+    note: str = ""
+
+
+def _eval(node: ast.expr, baseline: float | None) -> float:
+    if isinstance(node, ast.Constant):
+        return float(node.value)
+    if isinstance(node, ast.Name):
+        return float(baseline)
+    if isinstance(node, ast.UnaryOp):
+        v = _eval(node.operand, baseline)
+        return -v if isinstance(node.op, ast.USub) else v
+    return _BINOPS[type(node.op)](_eval(node.left, baseline), _eval(node.right, baseline))
+
+
+def _check_expr(node: ast.expr, where: str, text: str) -> bool:
+    """Validate the AST; return whether it names ``baseline``."""
+    if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
+        return False
+    if isinstance(node, ast.Name):
+        if node.id != "baseline":
+            raise UnknownNameError("name", node.id, ["baseline"], f"in {where} {text!r}")
+        return True
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+        return _check_expr(node.operand, where, text)
+    if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
+        return _check_expr(node.left, where, text) | _check_expr(node.right, where, text)
+    raise RunError(f"{where}: {text!r}: only numbers, + - * /, parentheses and 'baseline' are allowed")
+
+
+def parse_condition(text: object, where: str) -> Condition:
+    """Parse ``"OP EXPRESSION"`` (e.g. ``"<= 1.25 * baseline"``); raise RunError if malformed."""
+    if not isinstance(text, str):
+        raise RunError(f"{where} = {text!r} must be a string like \">= 0.95\" or \"<= 1.25 * baseline\"")
+    s = text.strip()
+    op = next((o for o in ("<=", ">=", "==", "<", ">") if s.startswith(o)), None)
+    if op is None:
+        raise RunError(f"{where} = {text!r} must start with one of {', '.join(OPS)}")
+    rhs = s[len(op):].strip()
+    try:
+        expr = ast.parse(rhs, mode="eval").body
+    except SyntaxError:
+        raise RunError(f"{where} = {text!r}: {rhs!r} is not an expression") from None
+    uses = _check_expr(expr, where, text)
+    return Condition(text, op, expr, uses)
+
+
+def _patterns(value: object, sel: str, where: str) -> tuple[str, ...]:
+    pats = [value] if isinstance(value, str) else value
+    if not isinstance(pats, list) or not pats or not all(isinstance(p, str) for p in pats):
+        raise RunError(f"{where}: {sel} must be a pattern or a non-empty list of patterns, got {value!r}")
+    known = _known(sel)
+    for p in pats:
+        if not any(ch in p for ch in "*?[") and known is not None and p not in known:
+            raise UnknownNameError(sel, p, known, f"in {where}")
+    return tuple(pats)
+
+
+def _known(sel: str) -> list[str] | None:
+    if sel == "robot":
+        import robots
+        return robots.names()
+    if sel == "solver":
+        import solvers
+        return solvers.names()
+    return list(SUITES)
+
+
+def _load_baseline(ref: object, rules_dir: Path, where: str, cache: dict) -> Run:
+    if not isinstance(ref, str) or not ref:
+        raise RunError(f"{where}: baseline must be a path to a run directory, got {ref!r}")
+    path = (rules_dir / ref) if not Path(ref).is_absolute() else Path(ref)
+    if path not in cache:
+        cache[path] = load_run(path, f"baseline ({where})")
+    return cache[path]
+
+
+def load_rules(path: str | Path) -> list[Rule]:
+    """Parse and validate a rules file; baselines are loaded here, once each.
+
+    Raises:
+        RunError, UnknownNameError: as listed in the module docstring.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise RunError(f"rules {path}: no such file")
+    try:
+        data = tomllib.loads(p.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise RunError(f"rules {path}: not valid TOML: {e}") from None
+    for k in data:
+        if k not in TOP_KEYS:
+            raise UnknownNameError("key", k, TOP_KEYS, f"at the top of {path}")
+    raw_rules = data.get("rule")
+    if not isinstance(raw_rules, list) or not raw_rules or not all(isinstance(r, dict) for r in raw_rules):
+        raise RunError(f"rules {path}: no [[rule]] tables")
+    cache: dict = {}
+    default_baseline = data.get("baseline")
+    rules = []
+    for i, raw in enumerate(raw_rules, start=1):
+        where = f"rule {i} of {path}"
+        for k in raw:
+            if k not in RULE_KEYS:
+                raise UnknownNameError("key", k, RULE_KEYS, f"in {where}")
+        name = raw.get("name", "")
+        if not isinstance(name, str):
+            raise RunError(f"{where}: name must be a string, got {name!r}")
+        patterns = {s: _patterns(raw.get(s, "*"), s, where) for s in SELECTORS}
+        checks = tuple((m, parse_condition(raw[m], f"{where}: {m}")) for m in NUMERIC_COLUMNS if m in raw)
+        if not checks:
+            raise RunError(f"{where}: no metric to check; give one of {', '.join(NUMERIC_COLUMNS)}")
+        baseline = None
+        if any(c.uses_baseline for _, c in checks):
+            ref = raw.get("baseline", default_baseline)
+            if ref is None:
+                raise RunError(f"{where}: uses 'baseline' but neither the rule nor the file names a baseline run")
+            baseline = _load_baseline(ref, p.parent, where, cache)
+        rules.append(Rule(i, name or f"#{i}", patterns, checks, baseline))
+    return rules
+
+
+def evaluate(rules: list[Rule], run: Run) -> list[CheckResult]:
+    """Every check of every rule on every row it selects, in rule order then row order."""
+    out = []
+    for rule in rules:
+        keys = [k for k in sorted(run.rows) if rule.selects(k)]
+        if not keys:
+            sel = ", ".join(f"{s}={'|'.join(rule.patterns[s])}" for s in SELECTORS)
+            for metric, cond in rule.checks:
+                out.append(CheckResult(rule.name, None, metric, None, cond.text, None, False, f"no row matches {sel}"))
+            continue
+        for key in keys:
+            for metric, cond in rule.checks:
+                measured = run.rows[key][metric]
+                base_value = None
+                if cond.uses_baseline:
+                    brow = rule.baseline.rows.get(key)
+                    base_value = None if brow is None else brow[metric]
+                    if base_value is None:
+                        why = "not in the baseline" if brow is None else f"baseline has no {metric}"
+                        out.append(CheckResult(rule.name, key, metric, measured, cond.text, None, False, why))
+                        continue
+                try:
+                    limit = cond.limit(base_value)
+                except ZeroDivisionError:
+                    out.append(CheckResult(rule.name, key, metric, measured, cond.text, None, False,
+                                           "limit divides by zero"))
+                    continue
+                if measured is None or not math.isfinite(measured):
+                    out.append(CheckResult(rule.name, key, metric, measured, cond.text, limit, False, "no value"))
+                    continue
+                ok = OPS[cond.op](measured, limit)
+                note = f"baseline {base_value:.4g}" if cond.uses_baseline else ""
+                out.append(CheckResult(rule.name, key, metric, measured, cond.text, limit, ok, note))
+    return out
+
+
+def format_table(results: list[CheckResult]) -> str:
+    """A fixed-width table of every check, then a one-line tally."""
+    head = ("rule", "robot", "solver", "suite", "metric", "measured", "condition", "limit", "result", "note")
+    rows = []
+    for r in results:
+        key = r.key or ("-", "-", "-")
+        rows.append((r.rule, *key, r.metric, "-" if r.measured is None else f"{r.measured:.4g}",
+                     r.condition, "-" if r.limit is None else f"{r.limit:.4g}", "pass" if r.passed else "FAIL",
+                     r.note))
+    widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(head)]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths)).rstrip()]
+    lines += ["  ".join(v.ljust(w) for v, w in zip(row, widths)).rstrip() for row in rows]
+    failed = sum(1 for r in results if not r.passed)
+    lines.append("")
+    lines.append(f"gate: {failed} of {len(results)} checks failed" if failed
+                 else f"gate: all {len(results)} checks passed")
+    return "\n".join(lines)
+
+
+def run_gate(run_dir: str, rules_path: str, out=None) -> int:
+    """Load the rules and the run, print the table to ``out`` (stdout); return 1 if a check failed, else 0."""
+    p = Path(run_dir)
+    if not p.is_dir():
+        raise RunError(f"{run_dir}: not a run directory" if p.exists() else f"{run_dir}: no such directory")
+    rules = load_rules(rules_path)
+    run = load_run(p, "run")
+    results = evaluate(rules, run)
+    print(format_table(results), file=out or sys.stdout)
+    return 0 if all(r.passed for r in results) else 1
+
+
+def add_subcommand(sub) -> None:
+    """Register ``ikbench gate`` on the CLI's subparsers (harness/cli.py calls this)."""
+    p = sub.add_parser("gate", help="check a run against TOML rules; exit 1 with a table of what fell short",
+                       description="Check the run in DIR against the rules in FILE (see results/gates.toml).")
+    p.add_argument("dir", metavar="DIR", help="run directory (with summary.csv)")
+    p.add_argument("--rules", required=True, metavar="FILE", help="TOML rules file, e.g. results/gates.toml")
+    p.set_defaults(func=lambda a: run_gate(a.dir, a.rules))
