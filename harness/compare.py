@@ -283,12 +283,13 @@ def _num(x: float | None, fmt: str) -> str:
 
 
 def _time_fmt(x: float | None) -> str:
+    """Seconds with 3 significant digits in ns, us, ms or s, whichever keeps the number under 1000."""
     if x is None:
         return "-"
-    for unit, scale in (("s", 1.0), ("ms", 1e-3), ("us", 1e-6)):
-        if abs(x) >= scale:
+    for unit, scale in (("ns", 1e-9), ("us", 1e-6), ("ms", 1e-3)):
+        if abs(x) / scale < 999.5:
             return f"{x / scale:.3g}{unit}"
-    return f"{x * 1e9:.3g}ns"
+    return f"{x:.3g}s"
 
 
 def _get(d: dict | None, col: str) -> float | None:

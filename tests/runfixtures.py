@@ -1,0 +1,80 @@
+"""Small run directories (summary.csv, trials.csv, run.json) for the compare and gate tests.
+
+The summaries are computed from the trials the same way DESIGN.md defines them, so a
+fixture is a consistent run, not a hand-written table.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from harness.compare import SUMMARY_COLUMNS
+
+TRIAL_COLUMNS = ("robot", "solver", "suite", "trial", "seed", "success", "status", "iterations", "pos_err",
+                 "rot_err", "time_s", "time_per_iter_s", "time_norm", "max_dq_norm", "min_manipulability",
+                 "limit_violation", "error")
+CALIBRATION_S = 0.002  # [s] the calibration workload's time in these fixtures
+
+
+def wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """95% Wilson score interval of k successes in n trials."""
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return max(0.0, mid - half), min(1.0, mid + half)
+
+
+def group(robot="panda", solver="dls", suite="reachable", n=20, successes=20, iters=12, time_s=1e-3,
+          slowdown=1.0, machine=1.0, norm=True) -> dict:
+    """A robot x solver x suite with n trials: times spread 0.5..1.5 x time_s, scaled by
+    ``slowdown`` (the code) and ``machine`` (the host, also seen by the calibration)."""
+    return dict(robot=robot, solver=solver, suite=suite, n=n, successes=successes, iters=iters, time_s=time_s,
+                slowdown=slowdown, machine=machine, norm=norm)
+
+
+def make_run(directory: Path, groups: list[dict], seed: int = 0, args: dict | None = None) -> Path:
+    """Write trials.csv, summary.csv and run.json for ``groups`` into ``directory``; return it."""
+    directory.mkdir(parents=True, exist_ok=True)
+    trials, summary = [], []
+    for g in groups:
+        n = g["n"]
+        times = g["time_s"] * np.linspace(0.5, 1.5, n) * g["slowdown"] * g["machine"]
+        calib = CALIBRATION_S * g["machine"]
+        succ = [i < g["successes"] for i in range(n)]
+        for i in range(n):
+            trials.append([g["robot"], g["solver"], g["suite"], i, seed + i, int(succ[i]),
+                           "converged" if succ[i] else "max_iters", g["iters"], 1e-5, 1e-4, repr(times[i]),
+                           repr(times[i] / g["iters"]), repr(times[i] / calib) if g["norm"] else "", 0.3, 0.05, 0,
+                           ""])
+        lo, hi = wilson(g["successes"], n)
+        summary.append([g["robot"], g["solver"], g["suite"], n, g["successes"] / n, lo, hi, g["iters"],
+                        float(np.median(times)), float(np.percentile(times, 95)),
+                        float(np.median(times / calib)) if g["norm"] else "", 1e-5, 1e-4, 0.3, 0])
+    for name, cols, rows in (("trials.csv", TRIAL_COLUMNS, trials), ("summary.csv", SUMMARY_COLUMNS, summary)):
+        with open(directory / name, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(cols)
+            w.writerows(rows)
+    meta = {"seed": seed, "args": args or {"tol_pos": 1e-4, "tol_rot": 1e-3, "strict": False, "n": 20},
+            "machine": {"cpu": "fixture"}, "git_commit": "0" * 40}
+    (directory / "run.json").write_text(json.dumps(meta))
+    return directory
+
+
+def standard_groups(over: dict | None = None) -> list[dict]:
+    """Two robots x two solvers x two suites; ``over`` maps (robot, solver, suite) to group() overrides."""
+    over = over or {}
+    out = []
+    for robot in ("panda", "ur5e"):
+        for solver, t in (("dls", 1e-3), ("lm", 2e-3)):
+            for suite, k, it in (("reachable", 20, 12), ("unreachable", 0, 200)):
+                kw = dict(robot=robot, solver=solver, suite=suite, successes=k, iters=it, time_s=t * it / 12)
+                kw.update(over.get((robot, solver, suite), {}))
+                out.append(group(**kw))
+    return out

@@ -1,0 +1,204 @@
+"""`ikbench compare BASE NEW`: exit codes, the table, the rules, and bad input."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import pytest
+
+from harness import cli
+from harness.compare import SUMMARY_COLUMNS, compare, load_run, newcombe_drop_interval
+from runfixtures import make_run, standard_groups, wilson
+
+KEY = ("panda", "dls", "reachable")
+
+
+def run_cli(capsys, *argv):
+    rc = cli.main(["compare", *map(str, argv)])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def line_of(out: str, robot: str, solver: str, suite: str) -> str:
+    for line in out.splitlines():
+        if line.split()[:3] == [robot, solver, suite]:
+            return line
+    raise AssertionError(f"no table line for {robot} {solver} {suite} in:\n{out}")
+
+
+def test_newcombe_interval_matches_the_published_example():
+    """Newcombe (1998), method 10: 56/70 against 48/80 gives a difference of 0.2000 with interval 0.0524..0.3339."""
+    lo_b, hi_b = wilson(56, 70)
+    lo_n, hi_n = wilson(48, 80)
+    lo, hi = newcombe_drop_interval(56 / 70, lo_b, hi_b, 48 / 80, lo_n, hi_n)
+    assert lo == pytest.approx(0.0524, abs=5e-5)
+    assert hi == pytest.approx(0.3339, abs=5e-5)
+
+
+def test_identical_runs_compare_clean_with_every_group_ok(tmp_path, capsys):
+    """Two copies of the same run: exit 0, every group's verdict is ok, and the tally says so."""
+    base = make_run(tmp_path / "base", standard_groups())
+    new = make_run(tmp_path / "new", standard_groups())
+    rc, out, err = run_cli(capsys, base, new)
+    assert (rc, err) == (0, "")
+    for robot in ("panda", "ur5e"):
+        for solver in ("dls", "lm"):
+            for suite in ("reachable", "unreachable"):
+                assert line_of(out, robot, solver, suite).endswith("  ok")
+    assert "no regression in 8 groups" in out
+    assert "slower when the time_norm_median ratio > 1.25" in out
+
+
+def test_a_fifty_percent_slower_solver_is_a_regression_named_in_the_table(tmp_path, capsys):
+    """One group 1.5x slower in normalised time: exit 1, that group's line says x1.50 > 1.25, others stay ok."""
+    base = make_run(tmp_path / "base", standard_groups())
+    new = make_run(tmp_path / "new", standard_groups({KEY: {"slowdown": 1.5}}))
+    rc, out, _ = run_cli(capsys, base, new)
+    assert rc == 1
+    line = line_of(out, *KEY)
+    assert "REGRESSION: time x1.50 > 1.25" in line
+    assert "1ms -> 1.5ms" in line  # the median time in seconds, BASE -> NEW
+    assert line_of(out, "ur5e", "dls", "reachable").endswith("  ok")
+    assert "1 of 8 groups regressed" in out
+
+
+def test_a_uniformly_slower_machine_is_not_a_regression_when_times_are_normalised(tmp_path, capsys):
+    """Every time 1.6x longer in seconds, calibration too: the normalised ratio is 1, exit 0."""
+    base = make_run(tmp_path / "base", standard_groups())
+    slow_host = {(r, s, u): {"machine": 1.6} for r in ("panda", "ur5e") for s in ("dls", "lm")
+                 for u in ("reachable", "unreachable")}
+    new = make_run(tmp_path / "new", standard_groups(slow_host))
+    rc, out, _ = run_cli(capsys, base, new)
+    assert rc == 0
+    assert "1.60" in line_of(out, *KEY)  # the raw-seconds ratio is shown, not gated
+
+
+def test_seconds_are_the_basis_when_a_run_lacks_normalised_times(tmp_path, capsys):
+    """Without time_norm_median in BASE, the seconds ratio decides: a 1.6x slower host then fails."""
+    base = make_run(tmp_path / "base", standard_groups({KEY: {"norm": False}}))
+    new = make_run(tmp_path / "new", standard_groups({KEY: {"machine": 1.6}}))
+    rc, out, _ = run_cli(capsys, base, new)
+    assert rc == 1
+    assert "slower when the time_median_s ratio > 1.25" in out
+    assert "REGRESSION: time x1.60 > 1.25" in line_of(out, *KEY)
+
+
+def test_max_slowdown_option_raises_the_tolerated_ratio(tmp_path, capsys):
+    """A 1.5x slowdown passes with --max-slowdown 1.6 and fails with the default."""
+    base = make_run(tmp_path / "base", standard_groups())
+    new = make_run(tmp_path / "new", standard_groups({KEY: {"slowdown": 1.5}}))
+    assert run_cli(capsys, base, new, "--max-slowdown", "1.6")[0] == 0
+    assert run_cli(capsys, base, new)[0] == 1
+
+
+def test_a_success_drop_within_sampling_noise_is_quiet(tmp_path, capsys):
+    """20/20 -> 16/20 is a 20 pp drop, but its 95% interval reaches below 1 pp: exit 0, verdict ok."""
+    base = make_run(tmp_path / "base", standard_groups())
+    new = make_run(tmp_path / "new", standard_groups({KEY: {"successes": 16}}))
+    rc, out, _ = run_cli(capsys, base, new)
+    assert rc == 0
+    line = line_of(out, *KEY)
+    assert "100.0 -> 80.0" in line and "-20.0" in line and line.endswith("  ok")
+
+
+def test_a_success_drop_beyond_its_interval_is_a_regression(tmp_path, capsys):
+    """20/20 -> 14/20: the whole 95% interval of the drop lies above 1 pp, so exit 1 and the interval is printed."""
+    base = make_run(tmp_path / "base", standard_groups())
+    new = make_run(tmp_path / "new", standard_groups({KEY: {"successes": 14}}))
+    rc, out, _ = run_cli(capsys, base, new)
+    assert rc == 1
+    lo_b, hi_b = wilson(20, 20)
+    lo_n, hi_n = wilson(14, 20)
+    lo, hi = newcombe_drop_interval(1.0, lo_b, hi_b, 0.7, lo_n, hi_n)
+    assert f"REGRESSION: success -30.0 pp (95% interval of the drop {100 * lo:.1f}..{100 * hi:.1f} > 1)" \
+        in line_of(out, *KEY)
+
+
+def test_a_success_drop_on_large_samples_is_caught_at_a_few_points(tmp_path):
+    """With n=400 per group, 400/400 -> 380/400 (5 pp) is a regression; 400/400 -> 398/400 is not."""
+    big = {KEY: {"n": 400, "successes": 400}}
+    base = load_run(make_run(tmp_path / "base", standard_groups(big)), "BASE")
+    drop5 = load_run(make_run(tmp_path / "n5", standard_groups({KEY: {"n": 400, "successes": 380}})), "NEW")
+    drop05 = load_run(make_run(tmp_path / "n05", standard_groups({KEY: {"n": 400, "successes": 398}})), "NEW")
+    assert [g.key for g in compare(base, drop5).regressions] == [KEY]
+    assert compare(base, drop05).regressions == []
+
+
+def test_groups_in_only_one_run_are_listed_not_judged(tmp_path, capsys):
+    """A solver added in NEW shows "only in NEW"; a solver dropped shows "only in BASE"; exit 0."""
+    base = make_run(tmp_path / "base", [g for g in standard_groups() if g["solver"] == "dls"] +
+                    [g for g in standard_groups() if g["solver"] == "lm" and g["robot"] == "ur5e"])
+    new = make_run(tmp_path / "new", [g for g in standard_groups() if g["robot"] == "panda"])
+    rc, out, _ = run_cli(capsys, base, new)
+    assert rc == 0
+    assert line_of(out, "panda", "lm", "reachable").endswith("only in NEW")
+    assert line_of(out, "ur5e", "lm", "reachable").endswith("only in BASE")
+    assert "no regression in 2 groups" in out
+
+
+def test_a_summary_csv_file_is_accepted_in_place_of_a_directory(tmp_path, capsys):
+    """BASE given as DIR/summary.csv, NEW as DIR: same result as two directories."""
+    base = make_run(tmp_path / "base", standard_groups())
+    new = make_run(tmp_path / "new", standard_groups({KEY: {"slowdown": 1.5}}))
+    assert run_cli(capsys, base / "summary.csv", new)[0] == 1
+
+
+def rewrite_summary(path, transform):
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    with open(path, "w", newline="") as f:
+        csv.writer(f).writerows(transform(rows))
+
+
+@pytest.mark.parametrize("case, expected", [
+    ("missing", "ikbench: error: NEW {new}: no such file or directory\n"),
+    ("not_a_run", "ikbench: error: NEW {new}: not an ikbench run (no summary.csv)\n"),
+    ("columns", "ikbench: error: NEW {new}/summary.csv: columns do not match summary.csv: "
+                "missing time_norm_median; unexpected time_norm\n"),
+    ("suites", "ikbench: error: runs of different suites: BASE has reachable, unreachable; NEW has reachable\n"),
+    ("tolerance", "ikbench: error: runs with different tol_pos: BASE has 0.0001, NEW has 1e-05\n"),
+    ("value", "ikbench: error: NEW {new}/summary.csv line 2: success_rate='high' is not a number\n"),
+    ("slowdown", "ikbench: error: --max-slowdown must be a ratio >= 1 (1.25 = 25% slower), got 0.9\n"),
+    ("not_number", "ikbench: error: --max-success-drop must be a number, got 'one'\n"),
+])
+def test_bad_input_exits_2_with_one_line_naming_the_problem(tmp_path, capsys, case, expected):
+    """Missing files, a non-run directory, mismatched columns, different suites or tolerances, a bad cell or option."""
+    base = make_run(tmp_path / "base", standard_groups())
+    new = tmp_path / "new"
+    extra = []
+    if case == "not_a_run":
+        new.mkdir()
+    elif case == "columns":
+        make_run(new, standard_groups())
+        rewrite_summary(new / "summary.csv",
+                        lambda rows: [["time_norm" if c == "time_norm_median" else c for c in rows[0]]] + rows[1:])
+    elif case == "suites":
+        make_run(new, [g for g in standard_groups() if g["suite"] == "reachable"])
+    elif case == "tolerance":
+        make_run(new, standard_groups(), args={"tol_pos": 1e-5, "tol_rot": 1e-3, "strict": False})
+    elif case == "value":
+        make_run(new, standard_groups())
+        rewrite_summary(new / "summary.csv",
+                        lambda rows: [rows[0], rows[1][:4] + ["high"] + rows[1][5:]] + rows[2:])
+    elif case in ("slowdown", "not_number"):
+        make_run(new, standard_groups())
+        extra = ["--max-slowdown", "0.9"] if case == "slowdown" else ["--max-success-drop", "one"]
+    rc, out, err = run_cli(capsys, base, new, *extra)
+    assert (rc, out) == (2, "")
+    assert err == expected.format(new=new)
+
+
+def test_summary_columns_are_those_of_design_md():
+    """The columns compare insists on are DESIGN.md's list, in order."""
+    assert SUMMARY_COLUMNS == (
+        "robot", "solver", "suite", "n", "success_rate", "success_ci_low", "success_ci_high", "iters_median",
+        "time_median_s", "time_p95_s", "time_norm_median", "pos_err_median", "rot_err_median", "max_dq_norm_p95",
+        "limit_violations")
+
+
+def test_empty_cells_read_as_missing_values(tmp_path):
+    """An empty time_norm_median is None, not 0 or NaN, so it never passes as a number."""
+    run = load_run(make_run(tmp_path / "r", standard_groups({KEY: {"norm": False}})), "BASE")
+    assert run.rows[KEY]["time_norm_median"] is None
+    assert math.isfinite(run.rows[("ur5e", "dls", "reachable")]["time_norm_median"])
