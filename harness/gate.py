@@ -43,8 +43,8 @@ from pathlib import Path
 from robots.errors import RunError, UnknownNameError
 
 from .compare import NUMERIC_COLUMNS, Run, load_run
+from .suites import SUITES
 
-SUITES = ("reachable", "near-singular", "unreachable", "trajectory")
 SELECTORS = ("robot", "solver", "suite")
 TOP_KEYS = ("baseline", "rule")
 RULE_KEYS = ("name", "baseline", *SELECTORS, *NUMERIC_COLUMNS)
