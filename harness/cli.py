@@ -32,6 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
     from . import compare, gate  # CI gates (issue 6): their options and logic live in those modules
     compare.add_subcommand(sub)
     gate.add_subcommand(sub)
+    from . import plots  # figures (issue 10): options and logic live in harness/plots.py
+    plots.add_subcommand(sub)
     return ap
 
 

@@ -23,22 +23,17 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
 from robots.errors import RunError
 
-try:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+if TYPE_CHECKING:
     from matplotlib.figure import Figure
-except ModuleNotFoundError as _e:  # the plots extra is not installed
-    if _e.name != "matplotlib":
-        raise
-    plt = None
+
+plt = None  # matplotlib.pyplot, imported on first use (see _pyplot): `ikbench list` need not pay for it
 
 PLOTS_HINT = "pip install 'ikbench[plots]'"
 REQUIRED = ("trials.csv", "summary.csv")
@@ -49,10 +44,25 @@ CONVERGENCE_SUITE = "reachable"  # histories of this suite, when it is in the ru
 NO_SPEED_SUITES = ("unreachable",)  # suites where success is not the point of the comparison
 
 
+def _pyplot():
+    """matplotlib.pyplot on the Agg backend (no display needed); imported once."""
+    global plt
+    if plt is None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot
+
+        plt = matplotlib.pyplot
+    return plt
+
+
 def require_matplotlib() -> None:
     """Raise :class:`RunError` with the install hint when matplotlib or imageio is missing."""
     missing = []
-    if plt is None:
+    try:
+        _pyplot()
+    except ModuleNotFoundError:
         missing.append("matplotlib")
     try:
         import imageio  # noqa: F401
@@ -140,6 +150,7 @@ def load_run(run_dir) -> RunData:
 
 def solver_colours(solvers: list[str]) -> dict[str, tuple]:
     """A fixed colour per solver (tab10, then tab20 beyond ten solvers), the same in every figure."""
+    _pyplot()
     cmap = plt.get_cmap("tab10" if len(solvers) <= 10 else "tab20")
     return {s: cmap(i % cmap.N) for i, s in enumerate(solvers)}
 
@@ -397,7 +408,7 @@ FIGURES = {
 }
 
 
-def figure_png(fig: Figure) -> bytes:
+def figure_png(fig: "Figure") -> bytes:
     """The figure as PNG bytes; the figure is closed."""
     buf = io.BytesIO()
     try:
@@ -451,3 +462,29 @@ def plot_run(run_dir, *, animate: bool = True) -> PlotOutput:
     for name, data in out.files.items():
         (run.dir / name).write_bytes(data)
     return out
+
+
+# ------------------------------------------------------------------------------------------------
+# command line
+
+
+def add_subcommand(sub) -> None:
+    """Register ``ikbench plot DIR`` on the CLI's subparsers."""
+    p = sub.add_parser("plot", help="PNG figures (and an animation of the arm) next to a run's CSVs",
+                       description="Write convergence.png, speed_success.png, singularity.png and "
+                                   "arm_<robot>.gif into DIR, beside the CSVs of `ikbench run`.")
+    p.add_argument("dir", metavar="DIR", help="a directory written by `ikbench run`")
+    p.add_argument("--no-animation", dest="animate", action="store_false",
+                   help="skip the rendered GIFs of the arm (they need an OpenGL context: MUJOCO_GL=egl)")
+    p.set_defaults(func=cmd_plot)
+
+
+def cmd_plot(args) -> int:
+    """``ikbench plot DIR``: write the figures, print one line per file and per skipped figure."""
+    out = plot_run(args.dir, animate=args.animate)
+    d = Path(args.dir)
+    for name in out.files:
+        print(d / name)
+    for name, why in out.skipped.items():
+        print(f"skipped {name}: {why}")
+    return 0

@@ -1,0 +1,308 @@
+"""The arm itself: a MuJoCo rendering of one trajectory trial, saved as a GIF.
+
+The run's CSVs hold errors, not joint configurations, so the frames are recomputed: the
+trajectory suite gives the same targets and start for the same seed, and one solver of the run
+(``dls`` when it was run) tracks them, warm-started from frame to frame as the runner does.
+Each frame shows the arm at its solution, the target as a green sphere (with its orientation
+as a small RGB triad on arms with an orientation task) and the end effector's trail.
+
+Rendering is offscreen (``mujoco.Renderer``); ``MUJOCO_GL`` defaults to ``egl`` so that no
+display is needed. It may be set to ``osmesa`` where EGL is missing.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from robots.errors import RunError  # noqa: E402
+
+WIDTH, HEIGHT = 400, 300  # [px] of each GIF frame
+FRAME_MS = 80  # [ms] per frame in the GIF
+MAX_FRAMES = 60  # frames beyond this are subsampled evenly
+TARGET_RGBA = (0.1, 0.85, 0.2, 0.55)
+TRAIL_RGBA = (0.9, 0.2, 0.2, 0.8)
+ARM_ALPHA = 0.6  # opacity of the arm, so a target inside a link shows through
+PREFERRED_SOLVERS = ("dls", "dls-adaptive", "lm", "sdls", "pinv")
+
+
+def _headless_gl() -> None:
+    """Use EGL when mujoco was imported before MUJOCO_GL was set and there is no display.
+
+    ``import mujoco`` picks its OpenGL backend from MUJOCO_GL once, at import; ``robots`` imports
+    mujoco long before anything renders, so the ``setdefault`` at the top of this module comes
+    too late whenever robots was imported first. Without a display the default (GLFW) cannot
+    make a context at all, so switching the renderer's context class to EGL is the only choice
+    that can work; an explicit MUJOCO_GL is always respected.
+    """
+    import sys
+
+    from mujoco.rendering.classic import gl_context
+
+    if getattr(gl_context, "_MUJOCO_GL", None) != "" or not sys.platform.startswith("linux"):
+        return
+    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        return
+    from mujoco.egl import GLContext
+
+    gl_context.GLContext = GLContext
+
+
+def render_model(robot) -> mujoco.MjModel:
+    """The robot's model with a floor, lights and a sky added for rendering (kinematics unchanged).
+
+    The joints, bodies and their order are those of ``robot.model``, so a configuration of
+    ``robot`` is a ``qpos`` of this model.
+    """
+    spec = mujoco.MjSpec.from_file(str(robot.path))
+    extent = float(robot.model.stat.extent)
+    low = _lowest_point(robot)
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
+    spec.visual.headlight.specular = [0.1, 0.1, 0.1]
+    spec.visual.global_.offwidth = max(WIDTH, 640)
+    spec.visual.global_.offheight = max(HEIGHT, 480)
+    spec.add_texture(name="ikbench_sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+                     builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, rgb1=[0.85, 0.9, 0.97], rgb2=[0.45, 0.55, 0.7],
+                     width=64, height=64)
+    spec.add_texture(name="ikbench_grid", type=mujoco.mjtTexture.mjTEXTURE_2D,
+                     builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, rgb1=[0.82, 0.82, 0.8], rgb2=[0.72, 0.72, 0.7],
+                     width=256, height=256)
+    spec.add_material(name="ikbench_floor", textures=["", "ikbench_grid"], texrepeat=[6, 6], rgba=[1, 1, 1, 1])
+    wb = spec.worldbody
+    wb.add_light(name="ikbench_key", pos=[extent, -extent, 3 * extent], dir=[-1, 1, -3],
+                 diffuse=[0.5, 0.5, 0.5], castshadow=False)  # shadows triple the cost of software rendering
+    wb.add_light(name="ikbench_top", pos=[0, 0, 4 * extent], dir=[0, 0, -1], diffuse=[0.4, 0.4, 0.4],
+                 castshadow=False)
+    wb.add_geom(name="ikbench_floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3 * extent, 3 * extent, 0.05],
+                pos=[0, 0, low - 0.002], material="ikbench_floor", rgba=[1, 1, 1, 1], contype=0, conaffinity=0)
+    try:
+        m = spec.compile()
+    except Exception as e:
+        raise RunError(f"cannot compile the render model of {robot.name}: {' '.join(str(e).split())}") from None
+    floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "ikbench_floor")
+    arm = np.arange(m.ngeom) != floor
+    m.geom_rgba[arm, 3] = np.minimum(m.geom_rgba[arm, 3], ARM_ALPHA)  # the target inside a link stays visible
+    return m
+
+
+def _lowest_point(robot) -> float:
+    """The lowest z [m] of the robot's geoms at its home pose (where the floor goes)."""
+    m = robot.model
+    d = mujoco.MjData(m)
+    d.qpos[list(robot.qpos_adr)] = robot.home
+    mujoco.mj_kinematics(m, d)
+    if m.ngeom == 0:
+        return 0.0
+    return float(np.min(d.geom_xpos[:, 2] - m.geom_rbound))
+
+
+def _camera(robot, points: np.ndarray) -> mujoco.MjvCamera:
+    """A free camera that frames the robot base and the given points [m]."""
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    pts = np.vstack([points, np.zeros((1, 3))])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    centre = (lo + hi) / 2
+    span = float(max(np.linalg.norm(hi - lo), 0.3))
+    if robot.position_only:  # planar arms move in the horizontal plane: look down on them
+        cam.elevation, cam.azimuth = -75.0, 90.0
+        cam.distance = 1.5 * span
+    else:
+        cam.elevation, cam.azimuth = -20.0, 135.0
+        cam.distance = 1.5 * span
+    cam.lookat[:] = centre
+    return cam
+
+
+def _add_sphere(scene, pos, radius: float, rgba) -> None:
+    if scene.ngeom >= scene.maxgeom:
+        return
+    g = scene.geoms[scene.ngeom]
+    mujoco.mjv_initGeom(g, int(mujoco.mjtGeom.mjGEOM_SPHERE), np.array([radius, 0, 0], float),
+                        np.asarray(pos, float), np.eye(3).ravel(), np.asarray(rgba, np.float32))
+    scene.ngeom += 1
+
+
+def _add_segment(scene, a, b, width: float, rgba) -> None:
+    if scene.ngeom >= scene.maxgeom:
+        return
+    g = scene.geoms[scene.ngeom]
+    mujoco.mjv_initGeom(g, int(mujoco.mjtGeom.mjGEOM_CAPSULE), np.zeros(3), np.zeros(3), np.eye(3).ravel(),
+                        np.asarray(rgba, np.float32))
+    mujoco.mjv_connector(g, int(mujoco.mjtGeom.mjGEOM_CAPSULE), width, np.asarray(a, float), np.asarray(b, float))
+    scene.ngeom += 1
+
+
+def render_frames(robot, qs: np.ndarray, targets, labels=None, *, width: int = WIDTH, height: int = HEIGHT) -> list[np.ndarray]:
+    """Render the arm at each configuration with its target.
+
+    Args:
+        robot: a :class:`robots.Robot`.
+        qs: (T, dof) joint configurations [rad].
+        targets: T :class:`robots.Pose` targets, drawn as spheres (plus an orientation triad when
+            the robot has an orientation task).
+        labels: optional T strings written in the frame's top-left corner.
+        width, height: image size [px].
+
+    Returns:
+        T RGB images, each (height, width, 3) uint8.
+    """
+    from PIL import Image, ImageDraw
+
+    qs = np.asarray(qs, float)
+    if qs.ndim != 2 or qs.shape[1] != robot.dof or len(qs) != len(targets) or len(qs) == 0:
+        raise RunError(f"render_frames: need (T, {robot.dof}) configurations and T targets, got {qs.shape} and {len(targets)}")
+    m = render_model(robot)
+    d = mujoco.MjData(m)
+    adr = list(robot.qpos_adr)
+    tp = np.array([t.p for t in targets], float)
+    kin = robot.kinematics()
+    ee = np.array([kin.fk(q)[0] for q in qs])
+    bodies = []
+    for q in qs[:: max(1, len(qs) // 10)]:
+        d.qpos[adr] = q
+        mujoco.mj_kinematics(m, d)
+        bodies.append(d.xpos[1:].copy())
+    cam = _camera(robot, np.vstack([tp, ee, *bodies]))
+    radius = 0.03 * max(float(robot.model.stat.extent), 0.5)
+    axis_len = 5 * radius
+    images = []
+    _headless_gl()
+    try:
+        renderer = mujoco.Renderer(m, height, width)
+    except Exception as e:  # no EGL/OSMesa: say how to fix it instead of a traceback
+        raise RunError(f"cannot render with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}: {' '.join(str(e).split())}; "
+                       "set MUJOCO_GL=egl or osmesa") from None
+    try:
+        for i, q in enumerate(qs):
+            d.qpos[adr] = q
+            mujoco.mj_kinematics(m, d)
+            renderer.update_scene(d, camera=cam)
+            scn = renderer.scene
+            _add_sphere(scn, tp[i], radius, TARGET_RGBA)
+            if not robot.position_only:
+                R = np.asarray(targets[i].R, float)
+                for k, rgba in enumerate(((0.9, 0.1, 0.1, 1), (0.1, 0.8, 0.1, 1), (0.1, 0.2, 0.9, 1))):
+                    _add_segment(scn, tp[i], tp[i] + axis_len * R[:, k], 0.15 * radius, rgba)
+            for j in range(max(0, i - 60), i):
+                _add_segment(scn, ee[j], ee[j + 1], 0.12 * radius, TRAIL_RGBA)
+            img = renderer.render().copy()
+            if labels is not None:
+                im = Image.fromarray(img)
+                ImageDraw.Draw(im).text((6, 4), labels[i], fill=(20, 20, 20))
+                img = np.asarray(im)
+            images.append(img)
+    finally:
+        renderer.close()
+    return images
+
+
+def gif_bytes(images: list[np.ndarray], frame_ms: int = FRAME_MS) -> bytes:
+    """The images as a looping GIF."""
+    import imageio.v3 as iio
+
+    buf = io.BytesIO()
+    iio.imwrite(buf, np.stack(images), extension=".gif", duration=frame_ms, loop=0)
+    return buf.getvalue()
+
+
+def _run_setting(meta: dict, key: str, default):
+    """A setting of the run from run.json: top level first, then its "args"."""
+    for where in (meta, meta.get("args") if isinstance(meta.get("args"), dict) else {}):
+        for k in (key, key.replace("_", "-")):
+            if k in where and where[k] is not None:
+                return where[k]
+    return default
+
+
+def animation_solver(run, robot: str) -> str:
+    """The solver to animate on ``robot``: ``dls`` (or a preferred damped method) when the run has
+    it, else the run's solver with the best trajectory success, else ``dls``."""
+    import solvers
+
+    s = run.summary[run.summary["robot"] == robot]
+    ran = set(s["solver"])
+    for name in PREFERRED_SOLVERS:
+        if name in ran and name in solvers.names():
+            return name
+    t = s[s["suite"] == "trajectory"].sort_values(["success_rate", "solver"], ascending=[False, True])
+    for name in list(t["solver"]) + sorted(ran):
+        if name in solvers.names() and solvers.available(name)[0]:
+            return name
+    return "dls"
+
+
+def track_trajectory(robot, trial, solver, tol_pos: float, tol_rot: float, max_iters: int):
+    """Solve every frame of a trajectory trial, warm-started from the previous frame's solution.
+
+    Returns:
+        qs (T, dof) [rad], pos_err (T,) [m], rot_err (T,) [rad] as measured by MuJoCo FK.
+    """
+    kin = robot.kinematics()
+    q = np.array(trial.q0, float)
+    qs, pe, re = [], [], []
+    for target in trial.targets:
+        res = solver.solve(kin, target, q, tol_pos=tol_pos, tol_rot=tol_rot, max_iters=max_iters,
+                           seed=trial.seed, record=False)
+        q = np.array(res.q, float)
+        p, R = kin.fk(q)
+        e_p, e_r = target.error(type(target)(p, R))
+        qs.append(q)
+        pe.append(e_p)
+        re.append(0.0 if robot.position_only else e_r)
+    return np.array(qs), np.array(pe), np.array(re)
+
+
+def animation_trial(run, robot: str, solver: str) -> int:
+    """The first trajectory trial the solver tracked successfully in the run (trials.csv), else 0."""
+    t = run.trials
+    t = t[(t["robot"] == robot) & (t["solver"] == solver) & (t["suite"] == "trajectory")]
+    ok = t[t["success"].astype(str).str.lower().isin(("1", "true", "1.0"))]
+    return int(ok["trial"].min()) if not ok.empty else 0
+
+
+def arm_gif(run, robot_name: str, *, trial_index: int | None = None) -> bytes:
+    """A GIF of a trajectory trial of the run's seed on ``robot_name``, tracked by
+    :func:`animation_solver` with the run's tolerances.
+
+    Args:
+        run: a :class:`harness.plots.RunData`.
+        robot_name: a built-in robot of the run.
+        trial_index: the trial to show; default :func:`animation_trial`.
+
+    Raises:
+        RunError: the robot is not a built-in one (its model file is not recorded), or it
+            cannot be rendered here.
+    """
+    import robots
+    import solvers
+
+    from . import suites
+
+    if robot_name not in robots.names():
+        raise RunError(f"cannot animate robot {robot_name!r}: only built-in robots can be re-loaded by name")
+    robot = robots.load(robot_name)
+    meta = run.meta
+    seed = int(_run_setting(meta, "seed", 0))
+    start = str(_run_setting(meta, "start", "random"))
+    tol_pos = float(_run_setting(meta, "tol_pos", 1e-4))
+    tol_rot = float(_run_setting(meta, "tol_rot", 1e-3))
+    max_iters = int(_run_setting(meta, "max_iters", 200))
+    name = animation_solver(run, robot_name)
+    if trial_index is None:
+        trial_index = animation_trial(run, robot_name, name)
+    trial = suites.trial("trajectory", robot, trial_index, seed, start if start in suites.STARTS else "random")
+    qs, pe, re = track_trajectory(robot, trial, solvers.make(name), tol_pos, tol_rot, max_iters)
+    idx = np.unique(np.linspace(0, len(qs) - 1, min(len(qs), MAX_FRAMES)).round().astype(int))
+    targets = [trial.targets[i] for i in idx]
+    labels = []
+    for i in idx:
+        err = f"pos err {pe[i]:.1e} m" + ("" if robot.position_only else f", rot err {re[i]:.1e} rad")
+        labels.append(f"{robot_name} | {name} | trajectory trial {trial_index} | frame {i}/{len(qs) - 1}\n{err}")
+    return gif_bytes(render_frames(robot, qs[idx], targets, labels))

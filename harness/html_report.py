@@ -1,0 +1,178 @@
+"""``ikbench report DIR --html``: one self-contained HTML page of a run.
+
+The page holds the run's settings (run.json), one summary table per suite (summary.csv) and
+every figure of :mod:`harness.plots`, embedded as base64 data URIs, so the single file can be
+mailed, attached to a CI job or opened offline. It is written to ``DIR/report.html``.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+from pathlib import Path
+
+from . import plots
+
+PAGE = "report.html"
+FIGURE_TEXT = {
+    "convergence.png": ("Convergence", "Position and rotation error against iteration: the median (line) and "
+                        "interquartile band (shade) per solver, from the runner's per-iteration histories."),
+    "speed_success.png": ("Speed against success", "Median time per solve against success rate with its 95 % "
+                          "Wilson interval, one point per solver. Top left is the Pareto front."),
+    "singularity.png": ("Singularity behaviour", "The largest joint step against manipulability: every frame "
+                        "of the trajectory suite and every near-singular trial. Undamped methods spike at "
+                        "low manipulability; damped ones stay bounded."),
+}
+CSS = """
+body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; margin: 2em auto; max-width: 1200px;
+       color: #222; padding: 0 1em; }
+h1 { font-size: 1.6em; } h2 { margin-top: 1.6em; border-bottom: 1px solid #ddd; }
+table { border-collapse: collapse; font-size: 0.88em; margin: 0.6em 0 1.2em; }
+th, td { padding: 0.25em 0.7em; border-bottom: 1px solid #eee; text-align: right; white-space: nowrap; }
+th { background: #f4f4f4; position: sticky; top: 0; } td.l, th.l { text-align: left; }
+tr:hover td { background: #fafafa; } .bad { color: #b00; } .good { color: #070; }
+img { max-width: 100%; border: 1px solid #eee; } figure { margin: 1em 0 2em; }
+figcaption { color: #555; font-size: 0.9em; margin-top: 0.3em; } .note { color: #777; font-size: 0.9em; }
+dl { display: grid; grid-template-columns: max-content auto; gap: 0.2em 1em; font-size: 0.9em; }
+dt { font-weight: 600; } dd { margin: 0; font-family: ui-monospace, monospace; word-break: break-all; }
+"""
+
+
+def _num(x) -> float:
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return math.nan
+    return v
+
+
+def fmt_time(s) -> str:
+    """A time [s] with a readable unit: "850 ns", "12.3 µs", "4.56 ms", "1.23 s"; "" when missing."""
+    v = _num(s)
+    if not math.isfinite(v):
+        return ""
+    for scale, unit in ((1.0, "s"), (1e-3, "ms"), (1e-6, "µs")):
+        if abs(v) >= scale:
+            return f"{v / scale:.3g} {unit}"
+    return f"{v / 1e-9:.3g} ns"
+
+
+def fmt_sci(x) -> str:
+    v = _num(x)
+    return "" if not math.isfinite(v) else f"{v:.2e}"
+
+
+def fmt_plain(x) -> str:
+    v = _num(x)
+    if not math.isfinite(v):
+        return ""
+    return f"{int(v)}" if v == int(v) else f"{v:.3g}"
+
+
+def fmt_success(rate, lo, hi) -> str:
+    r, a, b = _num(rate), _num(lo), _num(hi)
+    if not math.isfinite(r):
+        return ""
+    return f"{100 * r:.1f} % [{100 * a:.1f}, {100 * b:.1f}]"
+
+
+COLUMNS = (  # header, summary.csv column(s), formatter
+    ("robot", ("robot",), str),
+    ("solver", ("solver",), str),
+    ("n", ("n",), fmt_plain),
+    ("success (95 % CI)", ("success_rate", "success_ci_low", "success_ci_high"), fmt_success),
+    ("iterations (median)", ("iters_median",), fmt_plain),
+    ("time median", ("time_median_s",), fmt_time),
+    ("time p95", ("time_p95_s",), fmt_time),
+    ("time norm. (median)", ("time_norm_median",), fmt_plain),
+    ("pos. error median [m]", ("pos_err_median",), fmt_sci),
+    ("rot. error median [rad]", ("rot_err_median",), fmt_sci),
+    ("|Δq| p95 [rad]", ("max_dq_norm_p95",), fmt_sci),
+    ("limit violations", ("limit_violations",), fmt_plain),
+)
+
+
+def summary_tables(summary) -> str:
+    """One HTML table per suite, rows robot x solver in the order of summary.csv."""
+    out = []
+    for suite in dict.fromkeys(summary["suite"]):
+        g = summary[summary["suite"] == suite]
+        cols = [c for c in COLUMNS if all(k in g.columns for k in c[1])]
+        head = "".join(f'<th class="{"l" if i < 2 else ""}">{html.escape(h)}</th>' for i, (h, _, _) in enumerate(cols))
+        rows = []
+        for rec in g.to_dict("records"):
+            cells = []
+            for i, (_, keys, f) in enumerate(cols):
+                text = f(*(rec[k] for k in keys))
+                cls = ["l"] if i < 2 else []
+                if keys[0] == "success_rate" and math.isfinite(_num(rec[keys[0]])) and suite != "unreachable":
+                    cls.append("good" if _num(rec[keys[0]]) >= 0.95 else "bad" if _num(rec[keys[0]]) < 0.5 else "")
+                cells.append(f'<td class="{" ".join(c for c in cls if c)}">{html.escape(text)}</td>')
+            rows.append("<tr>" + "".join(cells) + "</tr>")
+        out.append(f"<h3>{html.escape(str(suite))}</h3>\n<table><thead><tr>{head}</tr></thead>\n<tbody>\n"
+                   + "\n".join(rows) + "\n</tbody></table>")
+    return "\n".join(out)
+
+
+def _meta_list(meta: dict) -> str:
+    if not meta:
+        return '<p class="note">no run.json in this directory</p>'
+    items = []
+    for k, v in meta.items():
+        text = v if isinstance(v, str) else json.dumps(v, sort_keys=True, default=str)
+        items.append(f"<dt>{html.escape(str(k))}</dt><dd>{html.escape(text)}</dd>")
+    return "<dl>" + "".join(items) + "</dl>"
+
+
+def data_uri(data: bytes, mime: str) -> str:
+    """``data:<mime>;base64,...`` for embedding a file in the page."""
+    return f"data:{mime};base64,{base64.b64encode(data).decode('ascii')}"
+
+
+def page(run: plots.RunData, figures: plots.PlotOutput) -> str:
+    """The HTML page of a run, figures embedded."""
+    title = f"ikbench report: {run.dir.name}"
+    parts = [f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+             f"<title>{html.escape(title)}</title><style>{CSS}</style></head><body>",
+             f"<h1>{html.escape(title)}</h1>",
+             f'<p class="note">{len(run.trials)} trials; robots {html.escape(", ".join(run.robots))}; '
+             f'solvers {html.escape(", ".join(run.solvers))}; suites '
+             f'{html.escape(", ".join(dict.fromkeys(run.summary["suite"])))}</p>',
+             "<h2>Summary</h2>", summary_tables(run.summary), "<h2>Figures</h2>"]
+    for name, (head, caption) in FIGURE_TEXT.items():
+        if name in figures.files:
+            parts.append(f'<figure><h3>{html.escape(head)}</h3><img alt="{html.escape(head)}" '
+                         f'src="{data_uri(figures.files[name], "image/png")}"><figcaption>{html.escape(caption)}'
+                         "</figcaption></figure>")
+        elif name in figures.skipped:
+            parts.append(f'<h3>{html.escape(head)}</h3><p class="note">not drawn: {html.escape(figures.skipped[name])}</p>')
+    gifs = sorted(n for n in figures.files if n.endswith(".gif"))
+    if gifs:
+        parts.append("<h3>The arm</h3>")
+        for name in gifs:
+            robot = name[len("arm_"):-len(".gif")]
+            parts.append(f'<figure><img alt="{html.escape(robot)} tracking a trajectory" '
+                         f'src="{data_uri(figures.files[name], "image/gif")}"><figcaption>{html.escape(robot)}: one '
+                         "trajectory trial, recomputed from the run's seed; the target is the green sphere, the "
+                         "end effector's trail red.</figcaption></figure>")
+    for name, why in figures.skipped.items():
+        if name.endswith(".gif"):
+            parts.append(f'<p class="note">{html.escape(name)} not drawn: {html.escape(why)}</p>')
+    parts += ["<h2>Run</h2>", _meta_list(run.meta), "</body></html>\n"]
+    return "\n".join(parts)
+
+
+def write_html(run_dir, *, animate: bool = True) -> Path:
+    """Write ``DIR/report.html`` and return its path.
+
+    Raises:
+        RunError: DIR is not a readable run directory, or matplotlib is missing (nothing written).
+    """
+    plots.require_matplotlib()
+    run = plots.load_run(run_dir)
+    text = page(run, plots.render_run(run, animate=animate))
+    path = run.dir / PAGE
+    path.write_text(text, encoding="utf-8")
+    return path
