@@ -18,7 +18,8 @@ from robots.errors import InputError, UnknownNameError
 from robots.spatial import Pose, so3_log
 
 STATUSES = ("converged", "max_iters", "singular", "unreachable", "error", "timeout")
-LIMIT_MODES = ("clamp", "ignore")
+LIMIT_MODES = ("clamp", "ignore", "wrap")
+FULL_TURN = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,69 @@ class IKResult:
         if self.history is None or len(self.history) == 0:
             return 0.0
         return float(np.max(self.history[:, 2]))
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """The outcomes of B solves as arrays, one row per target; ``batch[i]`` is the i-th IKResult.
+
+    Attributes:
+        q: (B, dof) returned configurations [rad].
+        success: (B,) the solver's own verdicts (the harness re-checks them with MuJoCo FK).
+        iterations, restarts: (B,) int.
+        pos_err, rot_err: (B,) final errors [m], [rad].
+        status: (B,) entries of ``STATUSES``.
+        time_s: wall time of the whole batch [s].
+    """
+
+    q: np.ndarray
+    success: np.ndarray
+    iterations: np.ndarray
+    pos_err: np.ndarray
+    rot_err: np.ndarray
+    status: np.ndarray
+    restarts: np.ndarray
+    time_s: float = 0.0
+
+    def __len__(self) -> int:
+        return len(self.success)
+
+    def __getitem__(self, i: int) -> IKResult:
+        return IKResult(q=self.q[i].copy(), success=bool(self.success[i]), iterations=int(self.iterations[i]),
+                        pos_err=float(self.pos_err[i]), rot_err=float(self.rot_err[i]), status=str(self.status[i]),
+                        restarts=int(self.restarts[i]))
+
+    def __iter__(self):
+        return (self[i] for i in range(len(self)))
+
+    @classmethod
+    def from_results(cls, results, time_s: float = 0.0) -> "BatchResult":
+        """Stack a list of IKResult."""
+        return cls(q=np.array([r.q for r in results], dtype=float).reshape(len(results), -1),
+                   success=np.array([r.success for r in results], dtype=bool),
+                   iterations=np.array([r.iterations for r in results], dtype=np.int64),
+                   pos_err=np.array([r.pos_err for r in results], dtype=float),
+                   rot_err=np.array([r.rot_err for r in results], dtype=float),
+                   status=np.array([r.status for r in results], dtype=object),
+                   restarts=np.array([r.restarts for r in results], dtype=np.int64), time_s=time_s)
+
+
+def stack_targets(targets) -> tuple[np.ndarray, np.ndarray]:
+    """Targets as arrays (P (B, 3) [m], R (B, 3, 3)) from a sequence of Pose or a (P, R) pair of arrays."""
+    if isinstance(targets, tuple) and len(targets) == 2 and not isinstance(targets[0], Pose):
+        P = np.ascontiguousarray(targets[0], dtype=float)
+        R = np.ascontiguousarray(targets[1], dtype=float)
+    else:
+        targets = list(targets)
+        if not all(isinstance(t, Pose) for t in targets):
+            raise InputError("targets must be a sequence of robots.Pose or a (P (B, 3), R (B, 3, 3)) pair")
+        P = np.array([t.p for t in targets], dtype=float).reshape(len(targets), 3)
+        R = np.array([t.R for t in targets], dtype=float).reshape(len(targets), 3, 3)
+    if P.ndim != 2 or P.shape[1] != 3 or R.shape != (P.shape[0], 3, 3):
+        raise InputError(f"targets must be P (B, 3) and R (B, 3, 3), got {P.shape} and {R.shape}")
+    if not (np.all(np.isfinite(P)) and np.all(np.isfinite(R))):
+        raise InputError("targets must be finite")
+    return P, R
 
 
 class SingularStep(Exception):
@@ -159,6 +223,24 @@ class Solver:
               deadline_ns: int | None = None) -> IKResult:
         raise NotImplementedError
 
+    def solve_batch(self, kin, targets, Q0, tol_pos: float = 1e-4, tol_rot: float = 1e-3,
+                    max_iters: int = 200, *, seed: int | None = None,
+                    deadline_ns: int | None = None) -> BatchResult:
+        """B solves: targets (B Poses, or a (P (B, 3), R (B, 3, 3)) pair) from Q0 (B, dof).
+
+        Solve b is ``solve(kin, targets[b], Q0[b], ..., seed=seed + b, record=False)``; compiled
+        solvers override this with one call over every core.
+        """
+        P, R = stack_targets(targets)
+        Q0 = np.asarray(Q0, dtype=float)
+        if Q0.ndim != 2 or Q0.shape[0] != P.shape[0]:
+            raise InputError(f"Q0 must have shape ({P.shape[0]}, dof), got {Q0.shape}")
+        t0 = time.perf_counter_ns()
+        results = [self.solve(kin, Pose(P[b], R[b]), Q0[b], tol_pos, tol_rot, max_iters,
+                              seed=None if seed is None else seed + b, record=False, deadline_ns=deadline_ns)
+                   for b in range(P.shape[0])]
+        return BatchResult.from_results(results, (time.perf_counter_ns() - t0) * 1e-9)
+
     def __repr__(self):
         args = ", ".join(f"{k}={v!r}" for k, v in self.params.items())
         return f"{type(self).__name__}({args})"
@@ -171,6 +253,22 @@ def error_twist(p_target, R_target, p, R, out: np.ndarray) -> np.ndarray:
     return out
 
 
+def full_turn_hinges(kin) -> np.ndarray | None:
+    """Indices of the hinges whose range spans at least a full turn (2 pi, to 1e-9 [rad]); None if none."""
+    lo, hi = kin.joint_limits[:, 0], kin.joint_limits[:, 1]
+    idx = [l.qindex for l in kin.robot.chain().links
+           if l.joint == "hinge" and hi[l.qindex] - lo[l.qindex] >= FULL_TURN - 1e-9]
+    return np.array(idx, dtype=np.intp) if idx else None
+
+
+def wrap_turns(q: np.ndarray, lo: np.ndarray, hi: np.ndarray, turns: np.ndarray) -> None:
+    """In place: each hinge in ``turns`` that lies outside its range moves back by whole turns of 2 pi."""
+    qt = q[turns]
+    over = np.ceil(np.maximum(qt - hi[turns], 0.0) / FULL_TURN)
+    under = np.ceil(np.maximum(lo[turns] - qt, 0.0) / FULL_TURN)
+    q[turns] = qt + (under - over) * FULL_TURN
+
+
 class DifferentialSolver(Solver):
     """A method that maps the Jacobian and the error twist to a joint step.
 
@@ -178,7 +276,9 @@ class DifferentialSolver(Solver):
     to the task rows; convergence test (pos_err <= tol_pos AND rot_err <= tol_rot, rotation
     ignored for position-only robots); dq = step(J, e, q); a non-finite dq ends the solve with
     status "error" keeping the last finite q; dq is scaled to |dq| <= max_step; q += dq, then
-    clamped to the joint limits (``limits="clamp"``) or not (``limits="ignore"``).
+    clamped to the joint limits (``limits="clamp"``) or not (``limits="ignore"``); ``limits="wrap"``
+    first moves a hinge whose range spans a full turn back into range by whole turns (q and
+    q +- 2 pi are the same pose), then clamps.
     """
 
     family = "differential"
@@ -205,7 +305,8 @@ class DifferentialSolver(Solver):
         full = len(rows) == 6
         position_only = kin.position_only
         lo, hi = kin.joint_limits[:, 0], kin.joint_limits[:, 1]
-        clamp = self.limits == "clamp"
+        clamp = self.limits != "ignore"
+        turns = full_turn_hinges(kin) if self.limits == "wrap" else None
         q = np.array(q0, dtype=float)
         if clamp:
             np.clip(q, lo, hi, out=q)
@@ -260,6 +361,8 @@ class DifferentialSolver(Solver):
             if record:
                 hist[it, 2] = n
             q += dq
+            if turns is not None:
+                wrap_turns(q, lo, hi, turns)
             if clamp:
                 np.clip(q, lo, hi, out=q)
             it += 1

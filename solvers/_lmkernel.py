@@ -1,0 +1,564 @@
+"""Compiled kernels of the fast LM solver: chain FK and Jacobian, the 6D error, a damped
+normal-equation step and whole solves with restarts, for one target or a batch.
+
+Every function here is written once in plain Python over numpy arrays and scalars and is
+compiled by numba (``cache=True``, so the machine code is reused across processes) when numba
+is importable. Without numba, or with the environment variable ``IKBENCH_NO_NUMBA=1``, the very
+same source runs interpreted: correct but some 1000x slower. :func:`solvers.fast.kernels`
+loads an interpreted copy on demand, which is how the fallback is tested in-process.
+
+Packed model (from :class:`robots.Chain`, see :func:`solvers.fast.pack_chain`):
+
+* ``MI`` int64: ``[L, dof, type_0, qindex_0, ..., type_{L-1}, qindex_{L-1}]`` with type 0 fixed,
+  1 hinge, 2 slide.
+* ``MF`` float64: per link ``LINK`` = 19 values (pos 3, R 9 row-major, axis 3, anchor 3, q0), then
+  the site's pos (3) and R (9), the limits lo (dof) and hi (dof), the 6 task-row weights, and a
+  position-only flag.
+
+Nothing in the iteration allocates: a solve takes its work arrays from one buffer allocated
+when it starts.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+PURE = bool(globals().get("PURE", False)) or os.environ.get("IKBENCH_NO_NUMBA", "") not in ("", "0")
+if not PURE:
+    try:
+        import numba
+        from numba import types as _nbtypes
+    except ImportError:  # the optional compiled path; the interpreted one below stays correct
+        PURE = True
+
+if PURE:
+    def jit(parallel=False):
+        return lambda f: f
+
+    prange = range
+
+    def _now_ns(buf):
+        import time
+        return time.perf_counter_ns()
+else:
+    def jit(parallel=False):
+        # nogil: batch callers may use threads; no fastmath, so compiled equals interpreted
+        # to rounding and results do not depend on the instruction set.
+        return numba.njit(cache=True, nogil=True, parallel=parallel)
+
+    prange = numba.prange
+    # CLOCK_MONOTONIC is what time.perf_counter_ns reads on Linux, so deadlines compare directly.
+    # Resolved by symbol name at load time, which keeps the function cacheable.
+    _clock_gettime = _nbtypes.ExternalFunction("clock_gettime", _nbtypes.int32(_nbtypes.int32, _nbtypes.voidptr))
+
+    @jit()
+    def _now_ns(buf):
+        _clock_gettime(1, buf.ctypes)
+        return buf[0] * 1000000000 + buf[1]
+
+LINK = 19  # floats per link in MF
+FIXED, HINGE, SLIDE = 0, 1, 2
+# status codes, indices into solvers.STATUSES
+ST_CONVERGED, ST_MAX_ITERS, ST_SINGULAR, ST_UNREACHABLE, ST_ERROR, ST_TIMEOUT = 0, 1, 2, 3, 4, 5
+# cfg: per-solve settings, one float array
+C_TOL_POS, C_TOL_ROT, C_MAX_ITERS, C_SEARCH_ITERS, C_MAX_RESTARTS, C_LAMBDA, C_WBAR, C_MAX_STEP, C_STALL, \
+    C_DEADLINE, NCFG = range(11)
+# info: per-solve outputs
+I_STATUS, I_ITERS, I_POS, I_ROT, I_RESTARTS, NINFO = range(6)
+# MRG32k3a (L'Ecuyer 1999): float arithmetic below 2^53, identical compiled and interpreted.
+M1 = 4294967087.0
+M2 = 4294944443.0
+
+
+@jit()
+def fk_jac(MF, MI, q, p, R, J, want_jac, tmp):
+    """End-effector position p (3,) [m], rotation R (3, 3) and, if want_jac, the geometric Jacobian J
+    (6, dof) at q, written in place. tmp: scratch (2 * dof * 3 + 18,).
+
+    Frames follow robots.Chain exactly: P += R pos, R = R R_link, then a hinge rotates by
+    t = q - q0 about its axis through its anchor (R <- R (cos t I + sin t [a]x + (1 - cos t) a a^T),
+    P <- P + R_old an - R_new an), a slide moves P by t R a. Jacobian columns: hinge a x (p - o), a;
+    slide a, 0 (world-frame axis a and anchor o).
+    """
+    L = MI[0]
+    dof = MI[1]
+    ax_w = tmp[0: 3 * dof]
+    an_w = tmp[3 * dof: 6 * dof]
+    T = tmp[6 * dof: 6 * dof + 9]
+    P0 = 0.0
+    P1 = 0.0
+    P2 = 0.0
+    R[0, 0] = 1.0; R[0, 1] = 0.0; R[0, 2] = 0.0  # noqa: E702
+    R[1, 0] = 0.0; R[1, 1] = 1.0; R[1, 2] = 0.0  # noqa: E702
+    R[2, 0] = 0.0; R[2, 1] = 0.0; R[2, 2] = 1.0  # noqa: E702
+    for l in range(L):
+        b = LINK * l
+        kind = MI[2 + 2 * l]
+        qi = MI[3 + 2 * l]
+        x = MF[b]
+        y = MF[b + 1]
+        z = MF[b + 2]
+        P0 += R[0, 0] * x + R[0, 1] * y + R[0, 2] * z
+        P1 += R[1, 0] * x + R[1, 1] * y + R[1, 2] * z
+        P2 += R[2, 0] * x + R[2, 1] * y + R[2, 2] * z
+        # R <- R @ R_link
+        for i in range(3):
+            for j in range(3):
+                T[3 * i + j] = R[i, 0] * MF[b + 3 + j] + R[i, 1] * MF[b + 6 + j] + R[i, 2] * MF[b + 9 + j]
+        for i in range(3):
+            for j in range(3):
+                R[i, j] = T[3 * i + j]
+        if kind == FIXED:
+            continue
+        a0 = MF[b + 12]
+        a1 = MF[b + 13]
+        a2 = MF[b + 14]
+        n0 = MF[b + 15]
+        n1 = MF[b + 16]
+        n2 = MF[b + 17]
+        t = q[qi] - MF[b + 18]
+        # world anchor
+        o0 = P0 + R[0, 0] * n0 + R[0, 1] * n1 + R[0, 2] * n2
+        o1 = P1 + R[1, 0] * n0 + R[1, 1] * n1 + R[1, 2] * n2
+        o2 = P2 + R[2, 0] * n0 + R[2, 1] * n1 + R[2, 2] * n2
+        if kind == HINGE:
+            s = math.sin(t)
+            c = math.cos(t)
+            v = 1.0 - c
+            # Rodrigues' rotation in the link frame
+            r00 = c + v * a0 * a0
+            r01 = v * a0 * a1 - s * a2
+            r02 = v * a0 * a2 + s * a1
+            r10 = v * a1 * a0 + s * a2
+            r11 = c + v * a1 * a1
+            r12 = v * a1 * a2 - s * a0
+            r20 = v * a2 * a0 - s * a1
+            r21 = v * a2 * a1 + s * a0
+            r22 = c + v * a2 * a2
+            for i in range(3):
+                x = R[i, 0]
+                y = R[i, 1]
+                z = R[i, 2]
+                R[i, 0] = x * r00 + y * r10 + z * r20
+                R[i, 1] = x * r01 + y * r11 + z * r21
+                R[i, 2] = x * r02 + y * r12 + z * r22
+            P0 = o0 - (R[0, 0] * n0 + R[0, 1] * n1 + R[0, 2] * n2)
+            P1 = o1 - (R[1, 0] * n0 + R[1, 1] * n1 + R[1, 2] * n2)
+            P2 = o2 - (R[2, 0] * n0 + R[2, 1] * n1 + R[2, 2] * n2)
+        w0 = R[0, 0] * a0 + R[0, 1] * a1 + R[0, 2] * a2
+        w1 = R[1, 0] * a0 + R[1, 1] * a1 + R[1, 2] * a2
+        w2 = R[2, 0] * a0 + R[2, 1] * a1 + R[2, 2] * a2
+        if kind == SLIDE:
+            P0 += w0 * t
+            P1 += w1 * t
+            P2 += w2 * t
+        ax_w[3 * qi] = w0
+        ax_w[3 * qi + 1] = w1
+        ax_w[3 * qi + 2] = w2
+        an_w[3 * qi] = o0
+        an_w[3 * qi + 1] = o1
+        an_w[3 * qi + 2] = o2
+    s0 = LINK * L
+    x = MF[s0]
+    y = MF[s0 + 1]
+    z = MF[s0 + 2]
+    p[0] = P0 + R[0, 0] * x + R[0, 1] * y + R[0, 2] * z
+    p[1] = P1 + R[1, 0] * x + R[1, 1] * y + R[1, 2] * z
+    p[2] = P2 + R[2, 0] * x + R[2, 1] * y + R[2, 2] * z
+    for i in range(3):
+        for j in range(3):
+            T[3 * i + j] = R[i, 0] * MF[s0 + 3 + j] + R[i, 1] * MF[s0 + 6 + j] + R[i, 2] * MF[s0 + 9 + j]
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = T[3 * i + j]
+    if not want_jac:
+        return
+    for l in range(L):
+        kind = MI[2 + 2 * l]
+        if kind == FIXED:
+            continue
+        qi = MI[3 + 2 * l]
+        w0 = ax_w[3 * qi]
+        w1 = ax_w[3 * qi + 1]
+        w2 = ax_w[3 * qi + 2]
+        if kind == HINGE:
+            d0 = p[0] - an_w[3 * qi]
+            d1 = p[1] - an_w[3 * qi + 1]
+            d2 = p[2] - an_w[3 * qi + 2]
+            J[0, qi] = w1 * d2 - w2 * d1
+            J[1, qi] = w2 * d0 - w0 * d2
+            J[2, qi] = w0 * d1 - w1 * d0
+            J[3, qi] = w0
+            J[4, qi] = w1
+            J[5, qi] = w2
+        else:
+            J[0, qi] = w0
+            J[1, qi] = w1
+            J[2, qi] = w2
+            J[3, qi] = 0.0
+            J[4, qi] = 0.0
+            J[5, qi] = 0.0
+
+
+@jit()
+def pose_error(pt, Rt, p, R, e, position_only):
+    """Error twist e (6,): pt - p [m] and log(Rt R^T) [rad] (robots.so3_log's branches); returns
+    (pos_err, rot_err); rotation rows zero and rot_err 0 when position_only."""
+    e[0] = pt[0] - p[0]
+    e[1] = pt[1] - p[1]
+    e[2] = pt[2] - p[2]
+    pe = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+    if position_only:
+        e[3] = 0.0
+        e[4] = 0.0
+        e[5] = 0.0
+        return pe, 0.0
+    # E = Rt @ R.T
+    E00 = Rt[0, 0] * R[0, 0] + Rt[0, 1] * R[0, 1] + Rt[0, 2] * R[0, 2]
+    E01 = Rt[0, 0] * R[1, 0] + Rt[0, 1] * R[1, 1] + Rt[0, 2] * R[1, 2]
+    E02 = Rt[0, 0] * R[2, 0] + Rt[0, 1] * R[2, 1] + Rt[0, 2] * R[2, 2]
+    E10 = Rt[1, 0] * R[0, 0] + Rt[1, 1] * R[0, 1] + Rt[1, 2] * R[0, 2]
+    E11 = Rt[1, 0] * R[1, 0] + Rt[1, 1] * R[1, 1] + Rt[1, 2] * R[1, 2]
+    E12 = Rt[1, 0] * R[2, 0] + Rt[1, 1] * R[2, 1] + Rt[1, 2] * R[2, 2]
+    E20 = Rt[2, 0] * R[0, 0] + Rt[2, 1] * R[0, 1] + Rt[2, 2] * R[0, 2]
+    E21 = Rt[2, 0] * R[1, 0] + Rt[2, 1] * R[1, 1] + Rt[2, 2] * R[1, 2]
+    E22 = Rt[2, 0] * R[2, 0] + Rt[2, 1] * R[2, 1] + Rt[2, 2] * R[2, 2]
+    cs = (E00 + E11 + E22 - 1.0) * 0.5
+    cs = min(1.0, max(-1.0, cs))
+    v0 = E21 - E12
+    v1 = E02 - E20
+    v2 = E10 - E01
+    sn = 0.5 * math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    ang = math.atan2(sn, cs)
+    if ang < 1e-8:
+        e[3] = 0.5 * v0
+        e[4] = 0.5 * v1
+        e[5] = 0.5 * v2
+    elif ang < math.pi - 1e-4:
+        k = ang / (2.0 * sn)
+        e[3] = v0 * k
+        e[4] = v1 * k
+        e[5] = v2 * k
+    else:
+        # near pi: the axis from the largest diagonal entry of sym(E) - cos I
+        B00 = E00 - cs
+        B11 = E11 - cs
+        B22 = E22 - cs
+        if B00 >= B11 and B00 >= B22:
+            r = math.sqrt(B00)
+            x = B00 / r
+            y = 0.5 * (E01 + E10) / r
+            z = 0.5 * (E02 + E20) / r
+        elif B11 >= B22:
+            r = math.sqrt(B11)
+            x = 0.5 * (E01 + E10) / r
+            y = B11 / r
+            z = 0.5 * (E12 + E21) / r
+        else:
+            r = math.sqrt(B22)
+            x = 0.5 * (E02 + E20) / r
+            y = 0.5 * (E12 + E21) / r
+            z = B22 / r
+        if x * v0 + y * v1 + z * v2 < 0.0:
+            x = -x
+            y = -y
+            z = -z
+        e[3] = x * ang
+        e[4] = y * ang
+        e[5] = z * ang
+    re = math.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5])
+    return pe, re
+
+
+@jit()
+def lm_step(J, e, w, dof, damp, A, g, dq, q, lo, hi, free):
+    """Damped normal-equation step on the free joints, by Cholesky in place in A:
+    (J_F^T W J_F + damp I) dq_F = J_F^T W e, dq = 0 off F.
+
+    F starts as every joint; a joint that sits on a limit (within 1e-12) and whose step would push it
+    further out is taken out of F and the step solved again, so the other joints move along the limit
+    instead of the clamp eating the step. Returns False when the factorisation fails (A not positive
+    definite, which needs damp <= 0 at a singularity).
+    """
+    for i in range(dof):
+        free[i] = 1.0
+    for _ in range(dof):
+        for i in range(dof):
+            if free[i] == 0.0:
+                g[i] = 0.0
+                for j in range(i):
+                    A[i, j] = 0.0
+                A[i, i] = 1.0
+                continue
+            s = 0.0
+            for k in range(6):
+                s += w[k] * J[k, i] * e[k]
+            g[i] = s
+            for j in range(i + 1):
+                if free[j] == 0.0:
+                    A[i, j] = 0.0
+                    continue
+                s = 0.0
+                for k in range(6):
+                    s += w[k] * J[k, i] * J[k, j]
+                A[i, j] = s
+            A[i, i] += damp
+        # Cholesky A = L L^T in the lower triangle
+        for j in range(dof):
+            s = A[j, j]
+            for k in range(j):
+                s -= A[j, k] * A[j, k]
+            if not s > 0.0:
+                return False
+            d = math.sqrt(s)
+            A[j, j] = d
+            for i in range(j + 1, dof):
+                s = A[i, j]
+                for k in range(j):
+                    s -= A[i, k] * A[j, k]
+                A[i, j] = s / d
+        for i in range(dof):  # L y = g
+            s = g[i]
+            for k in range(i):
+                s -= A[i, k] * dq[k]
+            dq[i] = s / A[i, i]
+        for i in range(dof - 1, -1, -1):  # L^T dq = y
+            s = dq[i]
+            for k in range(i + 1, dof):
+                s -= A[k, i] * dq[k]
+            dq[i] = s / A[i, i]
+        blocked = False
+        for i in range(dof):
+            if free[i] != 0.0 and ((dq[i] < 0.0 and q[i] <= lo[i] + 1e-12) or (dq[i] > 0.0 and q[i] >= hi[i] - 1e-12)):
+                free[i] = 0.0
+                blocked = True
+        if not blocked:
+            return True
+    return True
+
+
+@jit()
+def rng_uniform(s):
+    """Next uniform in (0, 1) from the MRG32k3a state s (6,), advanced in place."""
+    p1 = 1403580.0 * s[1] - 810728.0 * s[0]
+    p1 -= math.floor(p1 / M1) * M1
+    s[0] = s[1]
+    s[1] = s[2]
+    s[2] = p1
+    p2 = 527612.0 * s[5] - 1370589.0 * s[3]
+    p2 -= math.floor(p2 / M2) * M2
+    s[3] = s[4]
+    s[4] = s[5]
+    s[5] = p2
+    d = p1 - p2
+    if d <= 0.0:
+        d += M1
+    return d / (M1 + 1.0)
+
+
+if PURE:
+    def rng_seed(seed, s):
+        """Fill the MRG32k3a state s (6,) from a 63-bit seed by splitmix64 (Python-int version)."""
+        x = int(seed) & 0xFFFFFFFFFFFFFFFF
+        m = 0xFFFFFFFFFFFFFFFF
+        for k in range(6):
+            x = (x + 0x9E3779B97F4A7C15) & m
+            z = x
+            z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & m
+            z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & m
+            z = z ^ (z >> 31)
+            s[k] = float(z % 4294944442 + 1)
+else:
+    @jit()
+    def rng_seed(seed, s):
+        """Fill the MRG32k3a state s (6,) from a 63-bit seed by splitmix64 (wrapping uint64 arithmetic)."""
+        x = np.uint64(seed)
+        for k in range(6):
+            x = x + np.uint64(0x9E3779B97F4A7C15)
+            z = x
+            z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+            z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+            z = z ^ (z >> np.uint64(31))
+            s[k] = float(z % np.uint64(4294944442)) + 1.0
+
+
+@jit()
+def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
+    """A whole solve: damped LM from q0, then from random configurations until converged or out of budget.
+
+    Per iteration: FK, Jacobian and error at q; converged when pos_err <= tol_pos and rot_err <= tol_rot;
+    else the Sugihara-damped step (J^T W J + (lambda E + wbar) I) dq = J^T W e with E = e^T W e / 2,
+    |dq| scaled to <= max_step, q <- clamp(q + dq) to the limits. A search restarts from a uniform random
+    configuration after search_iters iterations, or after `stall` iterations in a row without lowering its
+    best E by 1%. Budget: max_iters iterations in total, max_restarts restarts, and the deadline
+    (perf_counter_ns; 0 = none, checked every 8 iterations).
+
+    Writes the best-found configuration of the converged search, or the lowest-E q seen, to q_out; info
+    gets status, iterations, pos_err, rot_err, restarts of that q. hist (rows >= max_iters + 1, or 0 rows)
+    gets per-iteration pos_err, rot_err, |dq|.
+    """
+    L = MI[0]
+    dof = MI[1]
+    so = LINK * L + 12
+    lo = MF[so: so + dof]
+    hi = MF[so + dof: so + 2 * dof]
+    w = MF[so + 2 * dof: so + 2 * dof + 6]
+    position_only = MF[so + 2 * dof + 6] != 0.0
+    tol_pos = cfg[C_TOL_POS]
+    tol_rot = cfg[C_TOL_ROT]
+    max_iters = int(cfg[C_MAX_ITERS])
+    search_iters = int(cfg[C_SEARCH_ITERS])
+    max_restarts = int(cfg[C_MAX_RESTARTS])
+    lam = cfg[C_LAMBDA]
+    wbar = cfg[C_WBAR]
+    max_step = cfg[C_MAX_STEP]
+    stall_n = int(cfg[C_STALL])
+    deadline = cfg[C_DEADLINE]
+    record = hist.shape[0] > 0
+    # carve the work buffer: q, dq, best_q, g, p, e, R, J, A, tmp, free
+    q = work[0: dof]
+    dq = work[dof: 2 * dof]
+    best_q = work[2 * dof: 3 * dof]
+    g = work[3 * dof: 4 * dof]
+    p = work[4 * dof: 4 * dof + 3]
+    e = work[4 * dof + 3: 4 * dof + 9]
+    o = 4 * dof + 9
+    R = work[o: o + 9].reshape((3, 3))
+    o += 9
+    J = work[o: o + 6 * dof].reshape((6, dof))
+    o += 6 * dof
+    A = work[o: o + dof * dof].reshape((dof, dof))
+    o += dof * dof
+    tmp = work[o: o + 6 * dof + 9]
+    o += 6 * dof + 9
+    free = work[o: o + dof]
+    for i in range(dof):
+        if not (abs(q0[i]) < math.inf):
+            info[I_STATUS] = -1  # bad input: the caller raises
+            return
+        q[i] = min(hi[i], max(lo[i], q0[i]))
+    best_E = math.inf
+    best_pe = math.inf
+    best_re = math.inf
+    status = ST_MAX_ITERS
+    it = 0
+    restarts = 0
+    search_it = 0
+    search_best = math.inf
+    since_better = 0
+    while True:
+        fk_jac(MF, MI, q, p, R, J, True, tmp)
+        pe, re = pose_error(pt, Rt, p, R, e, position_only)
+        E = 0.0
+        for k in range(6):
+            E += w[k] * e[k] * e[k]
+        E *= 0.5
+        if not (E < math.inf):
+            status = ST_ERROR
+            break
+        if record:
+            hist[it, 0] = pe
+            hist[it, 1] = re
+            hist[it, 2] = 0.0
+        if E < best_E:
+            best_E = E
+            best_pe = pe
+            best_re = re
+            for i in range(dof):
+                best_q[i] = q[i]
+        if pe <= tol_pos and re <= tol_rot:
+            status = ST_CONVERGED
+            best_pe = pe
+            best_re = re
+            for i in range(dof):
+                best_q[i] = q[i]
+            break
+        if it >= max_iters:
+            break
+        if deadline > 0.0 and (it & 7) == 7 and _now_ns(clk) > deadline:
+            status = ST_TIMEOUT
+            break
+        if E < 0.99 * search_best:
+            search_best = E
+            since_better = 0
+        else:
+            since_better += 1
+        if search_it >= search_iters or since_better >= stall_n:
+            if restarts >= max_restarts:
+                break
+            restarts += 1
+            for i in range(dof):
+                q[i] = lo[i] + (hi[i] - lo[i]) * rng_uniform(rng)
+            search_it = 0
+            search_best = math.inf
+            since_better = 0
+            continue  # a restart costs an evaluation, not an iteration
+        if not lm_step(J, e, w, dof, lam * E + wbar, A, g, dq, q, lo, hi, free):
+            status = ST_SINGULAR
+            break
+        n = 0.0
+        for i in range(dof):
+            n += dq[i] * dq[i]
+        n = math.sqrt(n)
+        if not (n < math.inf):
+            status = ST_ERROR
+            break
+        if n > max_step:
+            f = max_step / n
+            for i in range(dof):
+                dq[i] *= f
+            n = max_step
+        if record:
+            hist[it, 2] = n
+        for i in range(dof):
+            q[i] = min(hi[i], max(lo[i], q[i] + dq[i]))
+        it += 1
+        search_it += 1
+    for i in range(dof):
+        q_out[i] = best_q[i]
+    info[I_STATUS] = status
+    info[I_ITERS] = it
+    info[I_POS] = best_pe
+    info[I_ROT] = best_re
+    info[I_RESTARTS] = restarts
+
+
+@jit()
+def work_size(dof):
+    return 4 * dof + 9 + 9 + 6 * dof + dof * dof + 6 * dof + 9 + dof
+
+
+@jit()
+def solve_single(MF, MI, pt, Rt, q0, cfg, seed, q_out, info, hist):
+    """One solve (see solve_one) with its own work buffer; restarts drawn from rng_seed(seed)."""
+    work = np.empty(work_size(MI[1]))
+    clk = np.zeros(2, np.int64)
+    rng = np.empty(6)
+    rng_seed(seed, rng)
+    solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk)
+
+
+@jit(parallel=True)
+def solve_many(MF, MI, PT, RT, Q0, cfg, seed, Q_out, INFO):
+    """B independent solves (see solve_one), spread over the threads with prange. Solve b draws its restarts
+    from rng_seed(seed + b), so it equals solve_single with that seed, whatever the thread count or schedule."""
+    B = PT.shape[0]
+    nw = work_size(MI[1])
+    empty_hist = np.empty((0, 3))
+    for b in prange(B):
+        work = np.empty(nw)
+        clk = np.zeros(2, np.int64)
+        rng = np.empty(6)
+        rng_seed((seed + b) & 0x7FFFFFFFFFFFFFFF, rng)
+        solve_one(MF, MI, PT[b], RT[b], Q0[b], cfg, rng, Q_out[b], INFO[b], empty_hist, work, clk)
+
+
+@jit()
+def fk_jac_many(MF, MI, Q, P, RS, JS):
+    """FK and Jacobian at each row of Q (B, dof) into P (B, 3), RS (B, 3, 3), JS (B, 6, dof)."""
+    tmp = np.empty(6 * MI[1] + 9)
+    for b in range(Q.shape[0]):
+        fk_jac(MF, MI, Q[b], P[b], RS[b], JS[b], True, tmp)

@@ -1,0 +1,282 @@
+"""The fast path: a damped Levenberg-Marquardt solver whose whole solve, restarts included, is one
+compiled call (see :mod:`solvers._lmkernel`), for single targets and for batches over all cores.
+
+The kernels are built from the robot's :class:`robots.Chain` (fixed link transforms, joint axes and
+anchors, reference positions, the site), not from MuJoCo, so the harness's MuJoCo FK re-check is an
+independent test of every answer.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+import time
+import weakref
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from robots.chain import FIXED, HINGE, SLIDE
+from robots.errors import InputError
+from robots.spatial import Pose
+
+from . import _lmkernel
+from .base import STATUSES, IKResult, Param, Solver, nonnegative, one_of, positive, positive_int, register
+
+BACKENDS = ("auto", "numba", "python")
+_KIND = {FIXED: _lmkernel.FIXED, HINGE: _lmkernel.HINGE, SLIDE: _lmkernel.SLIDE}
+_EMPTY_HIST = np.empty((0, 3))
+_SEED_MASK = (1 << 63) - 1
+_NINFO = _lmkernel.NINFO
+_PURE_KERNELS = None
+
+
+def numba_available() -> bool:
+    """True when the compiled kernels are in use (numba importable and IKBENCH_NO_NUMBA unset)."""
+    return not _lmkernel.PURE
+
+
+def kernels(backend: str = "auto"):
+    """The kernel module: compiled (``"numba"``; ``"auto"`` when available) or interpreted (``"python"``).
+
+    The interpreted copy is the same source file loaded a second time with numba switched off, so the
+    fallback that runs where numba is absent is the code under test here.
+    """
+    global _PURE_KERNELS
+    if backend == "numba" and _lmkernel.PURE:
+        raise InputError("backend 'numba' requested but numba is not available (pip install numba, "
+                         "and unset IKBENCH_NO_NUMBA)")
+    if backend != "python" and not _lmkernel.PURE:
+        return _lmkernel
+    if _lmkernel.PURE:
+        return _lmkernel
+    if _PURE_KERNELS is None:
+        path = Path(_lmkernel.__file__)
+        spec = importlib.util.spec_from_file_location("solvers._lmkernel_pure", path)
+        mod = importlib.util.module_from_spec(spec)
+        mod.PURE = True
+        spec.loader.exec_module(mod)
+        _PURE_KERNELS = mod
+    return _PURE_KERNELS
+
+
+@dataclass(frozen=True)
+class Packed:
+    """A chain flattened into the kernels' arrays (layout in :mod:`solvers._lmkernel`)."""
+
+    MF: np.ndarray
+    MI: np.ndarray
+    dof: int
+
+
+def pack_chain(chain, joint_limits, task_rows, position_only: bool) -> Packed:
+    """Flatten a :class:`robots.Chain`, the joint limits (dof, 2) and the task rows into kernel arrays."""
+    L = len(chain.links)
+    dof = chain.dof
+    MI = np.zeros(2 + 2 * L, dtype=np.int64)
+    MI[0], MI[1] = L, dof
+    MF = np.zeros(_lmkernel.LINK * L + 12 + 2 * dof + 7)
+    for l, link in enumerate(chain.links):
+        MI[2 + 2 * l] = _KIND[link.joint]
+        MI[3 + 2 * l] = link.qindex
+        b = _lmkernel.LINK * l
+        MF[b:b + 3] = link.pos
+        MF[b + 3:b + 12] = np.asarray(link.R).reshape(9)
+        MF[b + 12:b + 15] = link.axis
+        MF[b + 15:b + 18] = link.anchor
+        MF[b + 18] = link.q0
+    s = _lmkernel.LINK * L
+    MF[s:s + 3] = chain.site_pos
+    MF[s + 3:s + 12] = np.asarray(chain.site_R).reshape(9)
+    lim = np.asarray(joint_limits, dtype=float)
+    MF[s + 12:s + 12 + dof] = lim[:, 0]
+    MF[s + 12 + dof:s + 12 + 2 * dof] = lim[:, 1]
+    w = np.zeros(6)
+    w[list(task_rows)] = 1.0
+    if position_only:
+        w[3:] = 0.0
+    MF[s + 12 + 2 * dof:s + 18 + 2 * dof] = w
+    MF[s + 18 + 2 * dof] = 1.0 if position_only else 0.0
+    MF.setflags(write=False)
+    MI.setflags(write=False)
+    return Packed(MF, MI, dof)
+
+
+_PACKS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def packed_for(kin) -> Packed:
+    """The packed chain of a kinematics object, built once per object."""
+    pk = _PACKS.get(kin)
+    if pk is None:
+        pk = pack_chain(kin.robot.chain(), kin.joint_limits, kin.task_rows, kin.position_only)
+        _PACKS[kin] = pk
+    return pk
+
+
+def chain_fk_jacobian(kin, Q, backend: str = "auto"):
+    """Compiled FK and Jacobian at the rows of Q (B, dof): (P (B, 3) [m], R (B, 3, 3), J (B, 6, dof))."""
+    pk = packed_for(kin)
+    Q = np.ascontiguousarray(Q, dtype=float)
+    if Q.ndim != 2 or Q.shape[1] != pk.dof:
+        raise InputError(f"Q must have shape (B, {pk.dof}), got {Q.shape}")
+    B = Q.shape[0]
+    P = np.zeros((B, 3))
+    R = np.zeros((B, 3, 3))
+    J = np.zeros((B, 6, pk.dof))
+    kernels(backend).fk_jac_many(pk.MF, pk.MI, Q, P, R, J)
+    return P, R, J
+
+
+def _seed63(seed) -> int:
+    if seed is None:
+        return int.from_bytes(os.urandom(8), "little") & _SEED_MASK
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise InputError(f"seed must be an integer or None, got {seed!r}")
+    return int(seed) & _SEED_MASK
+
+
+def nonnegative_int(x) -> bool:
+    return isinstance(x, (int, np.integer)) and not isinstance(x, bool) and x >= 0
+
+
+@register
+class FastLM(Solver):
+    """Levenberg-Marquardt with Sugihara's error-dependent damping and random restarts, compiled whole.
+
+    Iteration: (J^T W J + (lambda E + wbar) I) dq = J^T W e with E = e^T W e / 2 (W selects the task rows),
+    |dq| <= max_step, q <- clamp(q + dq, limits), so every iterate and the answer lie within the limits.
+    A search restarts from a uniform random configuration (seeded by ``seed``) after ``search_iters``
+    iterations or ``stall`` iterations without a 1% drop of its best E. ``max_iters`` caps the
+    iterations over all searches; ``restarts`` the searches after the first.
+    """
+
+    name = "lm-fast"
+    family = "compiled"
+    description = ("compiled Levenberg-Marquardt (Sugihara damping, limits clamped) with in-kernel seeded "
+                   "random restarts; one numba call per solve or batch, numpy fallback")
+    PARAMS = {
+        "damping": Param(0.1, positive, "> 0", "lambda: the error-dependent damping lambda E"),
+        "wbar": Param(1e-6, positive, "> 0", "wbar: the constant damping that keeps the system definite"),
+        "search_iters": Param(30, positive_int, "an integer > 0", "iterations per search before a restart"),
+        "stall": Param(3, positive_int, "an integer > 0", "restart after this many iterations without progress"),
+        "restarts": Param(100, nonnegative_int, "an integer >= 0", "restarts from random configurations"),
+        "max_step": Param(math.inf, lambda x: positive(x) or x == math.inf, "> 0 (inf to disable)",
+                          "largest |dq| per iteration [rad]"),
+        "backend": Param("auto", one_of(*BACKENDS), " or ".join(BACKENDS),
+                         "kernels: auto (numba when available), numba, or python (interpreted fallback)"),
+    }
+
+    def validate(self) -> None:
+        self._K = kernels(self.backend)
+        self.compiled = not self._K.PURE
+        cfg = np.zeros(self._K.NCFG)
+        cfg[self._K.C_SEARCH_ITERS] = self.search_iters
+        cfg[self._K.C_MAX_RESTARTS] = self.restarts
+        cfg[self._K.C_LAMBDA] = self.damping
+        cfg[self._K.C_WBAR] = self.wbar
+        cfg[self._K.C_MAX_STEP] = self.max_step
+        cfg[self._K.C_STALL] = self.stall
+        cfg.setflags(write=False)
+        self._cfg0 = cfg
+        self._cfg_key, self._cfg_last = None, None
+
+    @classmethod
+    def available(cls) -> tuple[bool, str]:
+        return True, ""  # the interpreted fallback always runs; numba only makes it fast
+
+    def supports(self, kin) -> tuple[bool, str]:
+        return True, ""
+
+    def _cfg(self, tol_pos, tol_rot, max_iters, deadline_ns):
+        key = (tol_pos, tol_rot, max_iters, deadline_ns)
+        if key == self._cfg_key:  # the common case: the same settings as the last solve
+            return self._cfg_last
+        if not (positive(tol_pos) and positive(tol_rot)):
+            raise InputError(f"tolerances must be > 0, got tol_pos={tol_pos!r}, tol_rot={tol_rot!r}")
+        if not nonnegative_int(max_iters):
+            raise InputError(f"max_iters must be an integer >= 0, got {max_iters!r}")
+        if deadline_ns is not None and not isinstance(deadline_ns, (int, np.integer)):
+            raise InputError(f"deadline_ns must be an integer [ns] or None, got {deadline_ns!r}")
+        cfg = self._cfg0.copy()
+        K = self._K
+        cfg[K.C_TOL_POS] = tol_pos
+        cfg[K.C_TOL_ROT] = tol_rot
+        cfg[K.C_MAX_ITERS] = max_iters
+        cfg[K.C_DEADLINE] = 0.0 if deadline_ns is None else max(1.0, float(deadline_ns))
+        cfg.setflags(write=False)
+        self._cfg_key, self._cfg_last = key, cfg
+        return cfg
+
+    def solve(self, kin, target: Pose, q0, tol_pos: float = 1e-4, tol_rot: float = 1e-3,
+              max_iters: int = 200, *, seed: int | None = None, record: bool = True,
+              deadline_ns: int | None = None) -> IKResult:
+        pk = _PACKS.get(kin) or packed_for(kin)
+        q0 = np.array(q0, dtype=float)  # a fresh writable copy: one compiled specialisation for all callers
+        if q0.shape != (pk.dof,):
+            raise InputError(f"q0 must have shape ({pk.dof},), got {q0.shape}")
+        cfg = self._cfg(tol_pos, tol_rot, max_iters, deadline_ns)
+        q = np.empty(pk.dof)
+        info = np.empty(_NINFO)
+        hist = np.empty((max_iters + 1, 3)) if record else _EMPTY_HIST
+        self._K.solve_single(pk.MF, pk.MI, target.p, target.R, q0, cfg,
+                             _seed63(seed), q, info, hist)
+        code = int(info[0])
+        if code < 0:
+            raise InputError(f"q0 must be finite, got {q0.tolist()}")
+        it = int(info[1])
+        return IKResult(q, code == 0, it, float(info[2]), float(info[3]), STATUSES[code],
+                        hist[:it + 1] if record else None, int(info[4]))
+
+    def solve_batch(self, kin, targets, Q0, tol_pos: float = 1e-4, tol_rot: float = 1e-3,
+                    max_iters: int = 200, *, seed: int | None = None, deadline_ns: int | None = None):
+        """B solves in one compiled call over every core (numba prange); result b equals
+        ``solve(kin, targets[b], Q0[b], ..., seed=seed + b)``. Returns a :class:`solvers.base.BatchResult`."""
+        from .base import BatchResult, stack_targets
+        pk = packed_for(kin)
+        P, R = stack_targets(targets)
+        B = P.shape[0]
+        Q0 = np.array(Q0, dtype=float, order="C")
+        if Q0.shape != (B, pk.dof) or not np.all(np.isfinite(Q0)):
+            raise InputError(f"Q0 must be ({B}, {pk.dof}) finite numbers, got shape {Q0.shape}")
+        cfg = self._cfg(tol_pos, tol_rot, max_iters, deadline_ns)
+        Q = np.empty((B, pk.dof))
+        info = np.empty((B, self._K.NINFO))
+        t0 = time.perf_counter_ns()
+        self._K.solve_many(pk.MF, pk.MI, P, R, Q0, cfg, _seed63(seed), Q, info)
+        elapsed = (time.perf_counter_ns() - t0) * 1e-9
+        codes = info[:, 0].astype(np.int64)
+        status = np.asarray(STATUSES, dtype=object)[codes]
+        return BatchResult(q=Q, success=codes == 0, iterations=info[:, 1].astype(np.int64),
+                           pos_err=info[:, 2].copy(), rot_err=info[:, 3].copy(), status=status,
+                           restarts=info[:, 4].astype(np.int64), time_s=elapsed)
+
+
+def warmup(backend: str = "auto") -> dict:
+    """Compile (or load from numba's cache) every kernel the solver uses, and time it.
+
+    Returns {"seconds": wall time of the first calls [s], "compiled": bool, "cache_hits": int,
+    "cache_misses": int, "cache_dir": where numba keeps its cache}. Numba writes the cache next to
+    solvers/_lmkernel.py, or, where that is read-only, in the user cache directory; NUMBA_CACHE_DIR
+    overrides both.
+    """
+    import robots
+    K = kernels(backend)
+    robot = robots.load("planar2")
+    kin = robot.kinematics()
+    solver = FastLM(backend=backend)
+    t0 = time.perf_counter()
+    target = Pose(kin.fk(robot.home)[0], np.eye(3))
+    solver.solve(kin, target, robot.home, seed=0)
+    solver.solve_batch(kin, [target], robot.home[None], seed=0)
+    chain_fk_jacobian(kin, robot.home[None], backend)
+    seconds = time.perf_counter() - t0
+    hits = misses = 0
+    if not K.PURE:
+        for fn in (K.solve_single, K.solve_many, K.fk_jac_many):
+            hits += sum(fn.stats.cache_hits.values())
+            misses += sum(fn.stats.cache_misses.values())
+    return {"seconds": seconds, "compiled": not K.PURE, "cache_hits": hits, "cache_misses": misses,
+            "cache_dir": os.environ.get("NUMBA_CACHE_DIR") or str(Path(K.__file__).parent / "__pycache__")}
