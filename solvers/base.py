@@ -18,7 +18,8 @@ from robots.errors import InputError, UnknownNameError
 from robots.spatial import Pose, so3_log
 
 STATUSES = ("converged", "max_iters", "singular", "unreachable", "error", "timeout")
-LIMIT_MODES = ("clamp", "ignore")
+LIMIT_MODES = ("clamp", "ignore", "wrap")
+FULL_TURN = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
@@ -252,6 +253,22 @@ def error_twist(p_target, R_target, p, R, out: np.ndarray) -> np.ndarray:
     return out
 
 
+def full_turn_hinges(kin) -> np.ndarray | None:
+    """Indices of the hinges whose range spans at least a full turn (2 pi, to 1e-9 [rad]); None if none."""
+    lo, hi = kin.joint_limits[:, 0], kin.joint_limits[:, 1]
+    idx = [l.qindex for l in kin.robot.chain().links
+           if l.joint == "hinge" and hi[l.qindex] - lo[l.qindex] >= FULL_TURN - 1e-9]
+    return np.array(idx, dtype=np.intp) if idx else None
+
+
+def wrap_turns(q: np.ndarray, lo: np.ndarray, hi: np.ndarray, turns: np.ndarray) -> None:
+    """In place: each hinge in ``turns`` that lies outside its range moves back by whole turns of 2 pi."""
+    qt = q[turns]
+    over = np.ceil(np.maximum(qt - hi[turns], 0.0) / FULL_TURN)
+    under = np.ceil(np.maximum(lo[turns] - qt, 0.0) / FULL_TURN)
+    q[turns] = qt + (under - over) * FULL_TURN
+
+
 class DifferentialSolver(Solver):
     """A method that maps the Jacobian and the error twist to a joint step.
 
@@ -259,7 +276,9 @@ class DifferentialSolver(Solver):
     to the task rows; convergence test (pos_err <= tol_pos AND rot_err <= tol_rot, rotation
     ignored for position-only robots); dq = step(J, e, q); a non-finite dq ends the solve with
     status "error" keeping the last finite q; dq is scaled to |dq| <= max_step; q += dq, then
-    clamped to the joint limits (``limits="clamp"``) or not (``limits="ignore"``).
+    clamped to the joint limits (``limits="clamp"``) or not (``limits="ignore"``); ``limits="wrap"``
+    first moves a hinge whose range spans a full turn back into range by whole turns (q and
+    q +- 2 pi are the same pose), then clamps.
     """
 
     family = "differential"
@@ -286,7 +305,8 @@ class DifferentialSolver(Solver):
         full = len(rows) == 6
         position_only = kin.position_only
         lo, hi = kin.joint_limits[:, 0], kin.joint_limits[:, 1]
-        clamp = self.limits == "clamp"
+        clamp = self.limits != "ignore"
+        turns = full_turn_hinges(kin) if self.limits == "wrap" else None
         q = np.array(q0, dtype=float)
         if clamp:
             np.clip(q, lo, hi, out=q)
@@ -341,6 +361,8 @@ class DifferentialSolver(Solver):
             if record:
                 hist[it, 2] = n
             q += dq
+            if turns is not None:
+                wrap_turns(q, lo, hi, turns)
             if clamp:
                 np.clip(q, lo, hi, out=q)
             it += 1

@@ -1,0 +1,78 @@
+"""A velocity QP whose joint and velocity limits are hard constraints, solved by DAQP.
+
+Why DAQP (among daqp, proxsuite and osqp): the problem is a small dense QP (n <= 7 variables,
+box constraints only) solved once per iteration. DAQP is a dual active-set solver written for
+exactly that case: it is exact (an active-set method ends on the true optimum, not an
+ADMM tolerance like OSQP's), takes simple bounds natively without a constraint matrix, needs no
+setup or sparse-matrix conversion per call (proxsuite and OSQP both build a workspace), and is a
+single small wheel with no dependencies beyond numpy. It is already a core dependency of ikbench.
+"""
+
+from __future__ import annotations
+
+import math
+
+import daqp
+import numpy as np
+
+from .base import DifferentialSolver, Param, SingularStep, positive, positive_or_inf, register
+
+_DAQP_OPTIMAL = (1, 2)  # 1 optimal, 2 optimal (soft constraints); see daqp's documented exit flags
+
+
+@register
+class QP(DifferentialSolver):
+    """Velocity QP: the damped least-squares step with joint and velocity limits as hard constraints.
+
+    Each iteration solves
+
+        min_dq  1/2 |J dq - e|^2_{W_E} + 1/2 mu |dq|^2
+        s.t.    max(lo - q, -v dt) <= dq <= min(hi - q, v dt),
+
+    i.e. H = J^T W_E J + mu I, f = -J^T W_E e, with W_E = diag(1, 1, 1, r, r, r) (r =
+    ``rot_weight``) and Sugihara's error-dependent damping mu = E + w_bar, E = 1/2 e^T W_E e
+    (as ``lm``). lo, hi are the joint limits and v the joint velocity limits [rad/s]; ``dt`` [s]
+    turns them into a per-step bound (``dt=inf`` drops it). Because the box contains dq = 0 and
+    is convex, the shared loop's step-size scaling keeps q + dq inside the limits: the QP never
+    leaves them, even with ``limits="ignore"``.
+    """
+
+    name = "qp"
+    description = "velocity QP (DAQP) with joint and velocity limits as hard constraints"
+    PARAMS = {
+        "dt": Param(0.25, positive_or_inf, "> 0 (inf to disable)", "time step turning velocity limits into step bounds [s]"),
+        "bias": Param(1e-3, positive, "> 0", "w_bar of the damping mu = E + w_bar"),
+        "rot_weight": Param(1.0, positive, "> 0", "weight of the rotation rows in W_E [m^2/rad^2]"),
+    }
+
+    def reset(self, kin, target, q0):
+        n = kin.dof
+        m = len(kin.task_rows)
+        w = np.ones(m)
+        if m == 6:
+            w[3:] = self.rot_weight
+        self._w = w
+        self._lo = kin.joint_limits[:, 0]
+        self._hi = kin.joint_limits[:, 1]
+        self._vdt = kin.velocity_limits * self.dt if math.isfinite(self.dt) else np.full(n, np.inf)
+        self._A = np.zeros((0, n))
+        self._bl = np.zeros(n)
+        self._bu = np.zeros(n)
+        self._diag = np.arange(n) * (n + 1)
+
+    def step(self, J, e, q):
+        we = self._w * e
+        E = 0.5 * float(e @ we)
+        H = J.T @ (self._w[:, None] * J)
+        H.flat[self._diag] += E + self.bias
+        f = -(J.T @ we)
+        bl, bu = self._bl, self._bu
+        np.subtract(self._lo, q, out=bl)
+        np.maximum(bl, -self._vdt, out=bl)
+        np.subtract(self._hi, q, out=bu)
+        np.minimum(bu, self._vdt, out=bu)
+        np.minimum(bl, bu, out=bl)  # q outside its limits (limits="ignore"): move back as far as allowed
+        x, _, flag, _ = daqp.solve(H, f, self._A, bu, bl)
+        if flag not in _DAQP_OPTIMAL:
+            raise SingularStep(f"daqp found no optimum (exit flag {flag})")
+        return np.asarray(x, dtype=float)
