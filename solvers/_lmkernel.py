@@ -243,25 +243,27 @@ def pose_error(pt, Rt, p, R, e, position_only):
         e[4] = v1 * k
         e[5] = v2 * k
     else:
-        # near pi: the axis from the largest diagonal entry of sym(E) - cos I
+        # near pi: sym(E) - cos I = (1 - cos) a a^T; its column with the largest diagonal entry,
+        # normalised, is the axis; the sign comes from the skew part (robots.so3_log's rule)
         B00 = E00 - cs
         B11 = E11 - cs
         B22 = E22 - cs
         if B00 >= B11 and B00 >= B22:
-            r = math.sqrt(B00)
-            x = B00 / r
-            y = 0.5 * (E01 + E10) / r
-            z = 0.5 * (E02 + E20) / r
+            x = B00
+            y = 0.5 * (E01 + E10)
+            z = 0.5 * (E02 + E20)
         elif B11 >= B22:
-            r = math.sqrt(B11)
-            x = 0.5 * (E01 + E10) / r
-            y = B11 / r
-            z = 0.5 * (E12 + E21) / r
+            x = 0.5 * (E01 + E10)
+            y = B11
+            z = 0.5 * (E12 + E21)
         else:
-            r = math.sqrt(B22)
-            x = 0.5 * (E02 + E20) / r
-            y = 0.5 * (E12 + E21) / r
-            z = B22 / r
+            x = 0.5 * (E02 + E20)
+            y = 0.5 * (E12 + E21)
+            z = B22
+        r = math.sqrt(x * x + y * y + z * z)
+        x /= r
+        y /= r
+        z /= r
         if x * v0 + y * v1 + z * v2 < 0.0:
             x = -x
             y = -y

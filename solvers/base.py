@@ -107,10 +107,10 @@ class BatchResult:
 
 
 def stack_targets(targets) -> tuple[np.ndarray, np.ndarray]:
-    """Targets as arrays (P (B, 3) [m], R (B, 3, 3)) from a sequence of Pose or a (P, R) pair of arrays."""
+    """Targets as new arrays (P (B, 3) [m], R (B, 3, 3)) from a sequence of Pose or a (P, R) pair of arrays."""
     if isinstance(targets, tuple) and len(targets) == 2 and not isinstance(targets[0], Pose):
-        P = np.ascontiguousarray(targets[0], dtype=float)
-        R = np.ascontiguousarray(targets[1], dtype=float)
+        P = np.array(targets[0], dtype=float, order="C")  # copies: callers' arrays are never touched
+        R = np.array(targets[1], dtype=float, order="C")
     else:
         targets = list(targets)
         if not all(isinstance(t, Pose) for t in targets):

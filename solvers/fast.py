@@ -242,6 +242,8 @@ class FastLM(Solver):
         if Q0.shape != (B, pk.dof) or not np.all(np.isfinite(Q0)):
             raise InputError(f"Q0 must be ({B}, {pk.dof}) finite numbers, got shape {Q0.shape}")
         cfg = self._cfg(tol_pos, tol_rot, max_iters, deadline_ns)
+        P.setflags(write=False)  # read-only like a Pose's arrays: one compiled solve_one serves both paths
+        R.setflags(write=False)
         Q = np.empty((B, pk.dof))
         info = np.empty((B, self._K.NINFO))
         t0 = time.perf_counter_ns()
