@@ -58,6 +58,13 @@ def _one_line(msg: str) -> str:
 def _compile(path: Path, ee_site: str) -> tuple[mujoco.MjModel, int]:
     """Compile an MJCF or URDF file; for a URDF, ``ee_site`` may name a link (a site is added there)."""
     try:
+        path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as e:  # MuJoCo would take the bytes, and names would not decode later
+        raw = path.read_bytes()
+        line = raw[:e.start].count(b"\n") + 1
+        raise ModelError(f"cannot load robot model {path}: not UTF-8 text (byte 0x{raw[e.start]:02x}, "
+                         f"line {line})") from None
+    try:
         spec = mujoco.MjSpec.from_file(str(path))
     except Exception as e:  # MuJoCo raises ValueError with "XML Error: ... line N"
         raise ModelError(f"cannot load robot model {path}: {_one_line(e)}") from None
@@ -75,7 +82,52 @@ def _compile(path: Path, ee_site: str) -> tuple[mujoco.MjModel, int]:
         model = spec.compile()
     except Exception as e:
         raise ModelError(f"cannot compile robot model {path}: {_one_line(e)}") from None
+    try:  # an included file may still carry names that are not UTF-8
+        bytes(model.names).decode("utf-8")
+    except UnicodeDecodeError:
+        raise ModelError(f"cannot load robot model {path}: a name in it (or in a file it includes) "
+                         "is not UTF-8 text") from None
     return model, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, ee_site)
+
+
+# The model constants the kinematics and the Jacobian read: (array, object kind, what it is).
+_FINITE_FIELDS = (
+    ("body_pos", mujoco.mjtObj.mjOBJ_BODY, "pos"),
+    ("body_quat", mujoco.mjtObj.mjOBJ_BODY, "orientation"),
+    ("body_ipos", mujoco.mjtObj.mjOBJ_BODY, "inertial pos"),
+    ("body_iquat", mujoco.mjtObj.mjOBJ_BODY, "inertial orientation"),
+    ("body_mass", mujoco.mjtObj.mjOBJ_BODY, "mass"),
+    ("body_inertia", mujoco.mjtObj.mjOBJ_BODY, "inertia"),
+    ("jnt_pos", mujoco.mjtObj.mjOBJ_JOINT, "pos"),
+    ("jnt_axis", mujoco.mjtObj.mjOBJ_JOINT, "axis"),
+    ("jnt_range", mujoco.mjtObj.mjOBJ_JOINT, "range"),
+    ("site_pos", mujoco.mjtObj.mjOBJ_SITE, "pos"),
+    ("site_quat", mujoco.mjtObj.mjOBJ_SITE, "orientation"),
+)
+
+
+def _check_finite(m: mujoco.MjModel, path: Path) -> None:
+    """Raise ModelError naming the first body, joint or site with a NaN or infinite constant.
+
+    MuJoCo accepts nan and inf in an MJCF (with a printed warning); the kinematics would then
+    return NaN everywhere, so such a model is refused here, once, instead.
+    """
+    for field, obj, what in _FINITE_FIELDS:
+        a = np.asarray(getattr(m, field)).reshape(getattr(m, field).shape[0], -1)
+        ids = np.arange(len(a))
+        if field == "jnt_range":  # an unlimited joint's range is not read
+            ids = np.flatnonzero(np.asarray(m.jnt_limited, dtype=bool))
+            a = a[ids]
+        bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
+        if len(bad):
+            i = int(ids[bad[0]])
+            kind = {mujoco.mjtObj.mjOBJ_BODY: "body", mujoco.mjtObj.mjOBJ_JOINT: "joint",
+                    mujoco.mjtObj.mjOBJ_SITE: "site"}[obj]
+            name = mujoco.mj_id2name(m, obj, i) or f"#{i}"
+            raise ModelError(f"robot model {path}: {kind} {name!r} has a non-finite {what} "
+                             f"{np.asarray(a[bad[0]]).tolist()}")
+    if not np.all(np.isfinite(m.qpos0)):
+        raise ModelError(f"robot model {path}: a joint has a non-finite ref (qpos0 {m.qpos0.tolist()})")
 
 
 class Robot:
@@ -119,31 +171,39 @@ class Robot:
                 lim[i] = (-w, w)
         lim.setflags(write=False)
         self.joint_limits = lim
+        _check_finite(m, self.path)
         vel = np.full(self.dof, DEFAULT_VELOCITY_LIMIT)
         vid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, "velocity_limits")
-        if vid >= 0 and m.numeric_size[vid] == self.dof:
+        if vid >= 0:
+            if m.numeric_size[vid] != self.dof:
+                raise ModelError(f"robot model {self.path}: custom numeric 'velocity_limits' has "
+                                 f"{int(m.numeric_size[vid])} values; the robot has {self.dof} joints")
             adr = m.numeric_adr[vid]
             vel = np.array(m.numeric_data[adr:adr + self.dof], dtype=float)
+            if not (np.all(np.isfinite(vel)) and np.all(vel > 0)):
+                raise ModelError(f"robot model {self.path}: custom numeric 'velocity_limits' must be "
+                                 f"positive and finite, got {vel.tolist()}")
         vel.setflags(write=False)
         self.velocity_limits = vel
         key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
         home = np.array(m.key_qpos[key][list(self.qpos_adr)] if key >= 0 else m.qpos0[list(self.qpos_adr)], dtype=float)
+        if not np.all(np.isfinite(home)):
+            raise ModelError(f"robot model {self.path}: keyframe 'home' has a non-finite qpos {home.tolist()}")
         home = np.clip(home, lim[:, 0], lim[:, 1])
         home.setflags(write=False)
         self.home = home
+        J = self._home_jacobian()
         if task_rows is None:
-            task_rows = self._guess_task_rows()
+            task_rows = self._guess_task_rows(J)
         self.task_rows = tuple(task_rows)
         self.position_only = len(self.task_rows) < 6
 
-    def _guess_task_rows(self) -> tuple[int, ...]:
-        """Planar when every joint is a hinge about world z at home; position-only below 6 joints.
+    def _home_jacobian(self) -> np.ndarray:
+        """The site's Jacobian (6, dof) at home; ModelError when the pose or Jacobian is not finite.
 
         Computed on a scratch MjData, not through :class:`Kinematics`, which reads the task rows
-        this method is deciding.
+        that this Jacobian decides.
         """
-        if self.dof >= 6:
-            return POSE_ROWS
         m = self.model
         d = mujoco.MjData(m)
         d.qpos[list(self.qpos_adr)] = self.home
@@ -152,6 +212,17 @@ class Robot:
         jac = np.zeros((6, m.nv))
         mujoco.mj_jacSite(m, d, jac[:3], jac[3:], self.site_id)
         J = jac[:, list(self.dof_adr)]
+        pose = np.concatenate((d.site_xpos[self.site_id], d.site_xmat[self.site_id]))
+        if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(J))):
+            raise ModelError(f"robot model {self.path}: the end-effector pose or Jacobian at home is not finite "
+                             "(are some lengths or masses too large?)")
+        return J
+
+    def _guess_task_rows(self, J: np.ndarray) -> tuple[int, ...]:
+        """Planar when every joint is a hinge about world z at home (J the home Jacobian);
+        position-only below 6 joints; the full pose from 6 joints up."""
+        if self.dof >= 6:
+            return POSE_ROWS
         if np.allclose(J[3:5], 0.0, atol=1e-12) and np.allclose(J[2], 0.0, atol=1e-12):
             return PLANAR_ROWS
         return POSITION_ROWS
