@@ -261,11 +261,11 @@ def load(name_or_path: str | os.PathLike, ee_site: str = "ee", task_rows=None) -
         UnknownNameError: the name is not a built-in robot, or the site does not exist.
         ModelError: the file is missing or MuJoCo cannot compile it.
     """
-    if isinstance(name_or_path, str) and name_or_path in BUILTIN:
-        spec = BUILTIN[name_or_path]
+    text = os.fspath(name_or_path)
+    if isinstance(text, str) and text in BUILTIN:  # also Path("panda"), which is no file name either
+        spec = BUILTIN[text]
         return Robot(spec.name, MODELS / spec.file, ee_site, spec.task_rows if task_rows is None else task_rows,
                      spec.description)
-    text = os.fspath(name_or_path)
     path = Path(text)
     looks_like_file = path.suffix.lower() in (".xml", ".urdf", ".mjcf") or os.sep in text or "/" in text
     if not looks_like_file:
