@@ -1,0 +1,137 @@
+"""What the peer adapters share: lazy imports, the per-robot model cache, and the result.
+
+Every adapter decides its status the same way, from the returned q and MuJoCo FK through
+the kinematics object: "converged" when pos_err <= tol_pos and rot_err <= tol_rot (the
+rotation ignored for position-only robots), whatever the peer itself said; the peer's own
+verdict, where it has one and it differs, goes into the message.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import os
+import sys
+import weakref
+from contextlib import contextmanager
+
+import numpy as np
+
+from robots.errors import PeerUnavailableError
+from robots.spatial import rotation_angle
+
+from ..base import IKResult, Solver
+
+PEERS_HINT = "pip install 'ikbench[peers]'"
+
+
+def import_peer(module: str, hint: str = PEERS_HINT):
+    """Import a peer library, or raise PeerUnavailableError carrying the pip command."""
+    try:
+        return importlib.import_module(module)
+    except ImportError as e:
+        raise PeerUnavailableError(f"{module} is not installed ({e}); {hint}") from None
+
+
+def peer_available(modules: tuple[str, ...], hint: str = PEERS_HINT) -> tuple[bool, str]:
+    """(True, "") when every module imports; else (False, the pip command)."""
+    for module in modules:
+        try:
+            importlib.import_module(module)
+        except ImportError:
+            return False, hint
+    return True, ""
+
+
+class PeerSolver(Solver):
+    """Base of the peer adapters: ``peer = True``, a per-robot model cache, a common result.
+
+    Subclasses set ``MODULES`` (the imports their library needs) and ``HINT`` (the pip
+    command that installs it), and build their library's model in ``_build(robot)``; it is
+    called once per robot object and kept as long as that robot lives.
+    """
+
+    peer = True
+    family = "peer"
+    MODULES: tuple[str, ...] = ()
+    HINT: str = PEERS_HINT
+
+    def __init__(self, **params):
+        super().__init__(**params)
+        self._models: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+    @classmethod
+    def available(cls) -> tuple[bool, str]:
+        return peer_available(cls.MODULES, cls.HINT)
+
+    def model_for(self, kin):
+        """The peer's model of ``kin.robot``, built on first use and cached on the robot."""
+        robot = kin.robot
+        m = self._models.get(robot)
+        if m is None:
+            for module in self.MODULES:
+                import_peer(module, self.HINT)
+            m = self._build(robot)
+            self._models[robot] = m
+        return m
+
+    def _build(self, robot):
+        raise NotImplementedError
+
+
+def errors(kin, target, q) -> tuple[float, float]:
+    """Position error [m] and rotation error [rad] of q against the target, by MuJoCo FK."""
+    p, R = kin.fk(q)
+    pos = float(np.linalg.norm(target.p - p))
+    rot = 0.0 if kin.position_only else float(rotation_angle(target.R @ R.T))
+    return pos, rot
+
+
+def result(kin, target, q, tol_pos, tol_rot, iterations, *, stopped="max_iters", history=None, restarts=0,
+           message="") -> IKResult:
+    """The IKResult of a peer's answer q: errors by MuJoCo FK, status from the tolerances.
+
+    Args:
+        stopped: the status when q is not within tolerance ("max_iters", "timeout", "error").
+    """
+    q = np.array(q, dtype=float)
+    if q.shape != (kin.dof,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"peer returned q of shape {q.shape} with non-finite values: {q}")
+    pos, rot = errors(kin, target, q)
+    ok = pos <= tol_pos and rot <= tol_rot
+    return IKResult(q=q, success=ok, iterations=int(iterations), pos_err=pos, rot_err=rot,
+                    status="converged" if ok else stopped, history=history, restarts=int(restarts),
+                    message=message)
+
+
+def error_result(kin, target, q0, exc: BaseException, iterations: int = 0) -> IKResult:
+    """Status "error" at the start configuration, with the peer's exception as the message."""
+    q = np.array(q0, dtype=float)
+    pos, rot = errors(kin, target, q)
+    return IKResult(q=q, success=False, iterations=iterations, pos_err=pos, rot_err=rot, status="error",
+                    message=f"{type(exc).__name__}: {' '.join(str(exc).split())}")
+
+
+def rotation_from_frobenius(d: float) -> float:
+    """Rotation angle [rad] between R and R_t from ||R - R_t||_F = 2 sqrt(2) sin(angle / 2)."""
+    return 2.0 * math.asin(min(1.0, d / (2.0 * math.sqrt(2.0))))
+
+
+@contextmanager
+def quiet_stdout():
+    """Silence C-level stdout (pybullet prints URDF import warnings there) for a block."""
+    sys.stdout.flush()
+    fd = 1  # the C library's stdout, whatever Python's sys.stdout is
+    try:
+        saved = os.dup(fd)
+    except OSError:  # no file descriptor 1: nothing to silence
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+        yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+        os.close(devnull)

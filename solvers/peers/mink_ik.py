@@ -1,0 +1,119 @@
+"""mink's differential IK on the MJCF itself: FrameTask + ConfigurationLimit, a QP per step (daqp).
+
+Settings and why:
+
+- ``mink.Configuration`` on the robot's own MjModel (the MJCF, no URDF), with a MjData of
+  its own; built once per robot object and cached. The task is ``FrameTask`` on the
+  end-effector site (position and orientation cost 1; orientation cost 0 for position-only
+  robots), ``gain`` 1 (dead-beat), no ``lm_damping``; the limit ``ConfigurationLimit`` with
+  mink's default gain 0.95, so the QP keeps every step inside the joint limits.
+- Each iteration: ``solve_ik(dt=1)`` (the QP's velocity is the whole step) with the QP
+  solver daqp, then ``integrate_inplace``; until the pose is within the benchmark's
+  tolerances (read from the configuration's own MjData, the same MuJoCo FK the harness
+  uses) or ``max_iters`` steps.
+- ``damping`` [unitless, added to the QP Hessian J^T J as damping * I]: mink's default
+  1e-12 leaves the Hessian of a 7-joint arm under a 6-row task singular, and daqp then
+  reports no solution (9 of 60 random reachable panda solves here). A sweep over powers of
+  ten on 200 random reachable solves each of panda and ur5e (random start, seed 0,
+  tolerance 1e-4 m / 1e-3 rad, 200 iterations) converged on: 1e-12 QP failures; 1e-10
+  83 / 46; 1e-8 81 / 47; 1e-6 85 / 57; 1e-4 88 / 58; 1e-3 91 / 91; 1e-2 95 / 99; 1e-1
+  71 / 72 (panda / ur5e). 1e-2, the best of the sweep, is the default: a benchmark should
+  show a peer at its best setting. (The undamped Gauss-Newton step of a dead-beat task
+  with dt=1 jumps into joint limits, where the limited QP then stalls; damping shortens
+  the jump. It is the same regularisation as DLS with lambda = 0.1.) A failed QP ends the
+  solve with status "error".
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from robots.spatial import so3_log
+
+from ..base import Param, positive, register
+from ._common import PeerSolver, result
+
+
+class _Model:
+    def __init__(self, robot):
+        import mink
+
+        self.mink = mink
+        self.configuration = mink.Configuration(robot.model)
+        self.limit = mink.ConfigurationLimit(robot.model)
+        self.qsel = np.asarray(robot.qpos_adr)
+        self.site = robot.site_id
+        self.ee = robot.ee_site
+
+
+@register
+class MinkIK(PeerSolver):
+    """mink.solve_ik with FrameTask and ConfigurationLimit, daqp (see the module docstring)."""
+
+    name = "mink"
+    description = "mink: differential IK as a QP per step (daqp) on the MJCF, limits as constraints"
+    MODULES = ("mink", "daqp")
+    HINT = "pip install 'ikbench[peers]'  (mink[daqp])"
+    PARAMS = {
+        "damping": Param(1e-2, positive, "> 0", "Levenberg-Marquardt damping of the QP's Hessian"),
+    }
+
+    def _build(self, robot):
+        return _Model(robot)
+
+    def supports(self, kin):
+        if kin.model.nq != kin.dof:
+            return False, "mink integrates every qpos of the model; this model has joints beyond the robot's"
+        return True, ""
+
+    def solve(self, kin, target, q0, tol_pos=1e-4, tol_rot=1e-3, max_iters=200, *, seed=None, record=True,
+              deadline_ns=None):
+        m = self.model_for(kin)
+        mink = m.mink
+        conf = m.configuration
+        lo, hi = kin.joint_limits[:, 0], kin.joint_limits[:, 1]
+        q = np.clip(np.asarray(q0, dtype=float), lo, hi)
+        qpos = conf.data.qpos
+        qpos[m.qsel] = q
+        conf.update()
+        position_only = kin.position_only
+        task = mink.FrameTask(m.ee, "site", position_cost=1.0, orientation_cost=0.0 if position_only else 1.0,
+                              gain=1.0, lm_damping=0.0)
+        T = np.eye(4)
+        T[:3, :3] = target.R
+        T[:3, 3] = target.p
+        task.set_target(mink.SE3.from_matrix(T))
+        tasks, limits = [task], [m.limit]
+        xpos, xmat = conf.data.site_xpos[m.site], conf.data.site_xmat[m.site]
+        pt, Rt = target.p, target.R
+        hist = np.zeros((max_iters + 1, 3)) if record else None
+        it, stopped, message = 0, "max_iters", ""
+        while True:
+            d = pt - xpos
+            pos = math.sqrt(d @ d)
+            rot = 0.0 if position_only else float(np.linalg.norm(so3_log(Rt @ xmat.reshape(3, 3).T)))
+            if record:
+                hist[it, 0], hist[it, 1] = pos, rot
+            if (pos <= tol_pos and rot <= tol_rot) or it >= max_iters:
+                break
+            if deadline_ns is not None and time.perf_counter_ns() > deadline_ns:
+                stopped, message = "timeout", "per-solve time budget exceeded"
+                break
+            try:
+                v = mink.solve_ik(conf, tasks, 1.0, "daqp", damping=self.damping, limits=limits)
+            except (mink.NoSolutionFound, mink.NotWithinConfigurationLimits) as e:
+                stopped, message = "error", f"{type(e).__name__}: {' '.join(str(e).split())}"
+                break
+            if not np.all(np.isfinite(v)):
+                stopped, message = "error", "mink returned a non-finite velocity; kept the last finite q"
+                break
+            if record:
+                hist[it, 2] = float(np.linalg.norm(v))
+            conf.integrate_inplace(v, 1.0)
+            it += 1
+        q = qpos[m.qsel].copy()
+        return result(kin, target, q, tol_pos, tol_rot, it, stopped=stopped,
+                      history=hist[: it + 1].copy() if record else None, message=message)

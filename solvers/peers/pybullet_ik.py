@@ -1,0 +1,152 @@
+"""pybullet's inverse kinematics, ``calculateInverseKinematics``, on the robot's URDF.
+
+Settings and why:
+
+- A DIRECT client of its own (no GUI, no shared server) per robot, the URDF from
+  :func:`robots.urdf.urdf_path` loaded with ``useFixedBase=True``; the end effector is the
+  URDF link ``ee``. Built once per robot object and cached.
+- Every call passes ``targetOrientation`` (pybullet's quaternion order x, y, z, w), except
+  for position-only robots, so pybullet solves for the full pose.
+- pybullet starts from the body's joint state, so each solve (and each repeated call) first
+  sets q with ``resetJointState``.
+- ``max_num_iterations`` and ``residual_threshold`` are pybullet's own iteration settings,
+  passed through. pybullet's residual is the position distance alone [m], so the threshold
+  is set well below the benchmark's position tolerance (default 1e-7 m): with the
+  default 1e-4 pybullet would stop on a position match before the orientation had converged.
+- ``calls``: the usual user practice of calling again from the answer (resetJointState,
+  then calculateInverseKinematics) until the pose is within tolerance (checked by MuJoCo FK
+  through the kinematics object) or ``calls`` calls have been made. ``iterations`` in the
+  result counts calls: pybullet does not report its internal iteration count.
+  ``max_num_iterations=None`` spreads the solve's ``max_iters`` over the calls.
+- ``limits="ignore"`` is pybullet's default: it does not know the joint limits and may
+  return q outside them (the harness reports the violation). ``limits="nullspace"`` passes
+  lowerLimits, upperLimits, jointRanges and restPoses (the start q0), pybullet's only way to
+  take limits into account: null-space motion away from them, not a hard constraint.
+- ``solver``: "dls" (pybullet's default, damped least squares) or "sdls" (selectively damped).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import weakref
+
+import numpy as np
+
+from ..base import Param, one_of, positive, positive_int, register
+from ._common import PeerSolver, error_result, errors, import_peer, quiet_stdout, result
+
+IK_SOLVERS = {"dls": 0, "sdls": 1}  # pybullet.IK_DLS, pybullet.IK_SDLS
+
+
+class _Body:
+    """A DIRECT pybullet client with the robot loaded; disconnected when this object dies."""
+
+    def __init__(self, robot):
+        from robots.urdf import EE_LINK, urdf_path
+
+        p = import_peer("pybullet", PyBulletIK.HINT)
+        self.p = p
+        self.client = p.connect(p.DIRECT)
+        weakref.finalize(self, _disconnect, p, self.client)
+        with quiet_stdout():  # pybullet prints "no inertial data" for the massless base and ee links
+            self.body = p.loadURDF(str(urdf_path(robot)), useFixedBase=True, physicsClientId=self.client)
+        joints, ee = [], -1
+        names = {}
+        for i in range(p.getNumJoints(self.body, physicsClientId=self.client)):
+            info = p.getJointInfo(self.body, i, physicsClientId=self.client)
+            if info[2] != p.JOINT_FIXED:
+                joints.append(i)
+                names[info[1].decode()] = i
+            if info[12].decode() == EE_LINK:
+                ee = i
+        # pybullet numbers the movable joints in URDF order; map them to the robot's q order.
+        self.joints = tuple(names[n] for n in robot.joint_names)
+        self.order = np.array([joints.index(j) for j in self.joints])
+        self.ee = ee
+        lim = robot.joint_limits
+        self.lower = lim[:, 0].tolist()
+        self.upper = lim[:, 1].tolist()
+        self.ranges = (lim[:, 1] - lim[:, 0]).tolist()
+
+    def set_q(self, q) -> None:
+        p, b, c = self.p, self.body, self.client
+        for j, v in zip(self.joints, q):
+            p.resetJointState(b, j, float(v), physicsClientId=c)
+
+
+def _disconnect(p, client):
+    try:
+        p.disconnect(physicsClientId=client)
+    except Exception:  # interpreter shutdown: the client may already be gone
+        pass
+
+
+@register
+class PyBulletIK(PeerSolver):
+    """pybullet.calculateInverseKinematics in DIRECT mode (see the module docstring)."""
+
+    name = "pybullet"
+    description = "pybullet calculateInverseKinematics (DLS) on the URDF, DIRECT mode"
+    MODULES = ("pybullet",)
+    HINT = "pip install pybullet"
+    PARAMS = {
+        "max_num_iterations": Param(None, lambda x: x is None or positive_int(x), "a positive int or None",
+                                    "pybullet's maxNumIterations per call; None: max_iters spread over the calls"),
+        "residual_threshold": Param(1e-7, positive, "> 0", "pybullet's residualThreshold (position only) [m]"),
+        "calls": Param(1, positive_int, "a positive int", "calls from the previous answer, up to this budget"),
+        "limits": Param("ignore", one_of("ignore", "nullspace"), "ignore or nullspace",
+                        "pass the joint limits as null-space limits or not"),
+        "solver": Param("dls", one_of(*IK_SOLVERS), " or ".join(IK_SOLVERS), "pybullet's IK solver"),
+    }
+
+    def _build(self, robot):
+        return _Body(robot)
+
+    def solve(self, kin, target, q0, tol_pos=1e-4, tol_rot=1e-3, max_iters=200, *, seed=None, record=True,
+              deadline_ns=None):
+        try:
+            body = self.model_for(kin)
+        except ImportError as e:  # pragma: no cover - the import is checked by model_for
+            return error_result(kin, target, q0, e)
+        p = body.p
+        q = np.array(q0, dtype=float)
+        per_call = self.max_num_iterations or max(1, math.ceil(max_iters / self.calls))
+        kwargs = dict(maxNumIterations=int(per_call), residualThreshold=float(self.residual_threshold),
+                      solver=IK_SOLVERS[self.solver], physicsClientId=body.client)
+        if not kin.position_only:
+            w, x, y, z = target.quat
+            kwargs["targetOrientation"] = (float(x), float(y), float(z), float(w))
+        if self.limits == "nullspace":
+            kwargs.update(lowerLimits=body.lower, upperLimits=body.upper, jointRanges=body.ranges,
+                          restPoses=q.tolist())
+        pt = target.p.tolist()
+        hist = [] if record else None
+        if record:
+            hist.append((*errors(kin, target, q), 0.0))
+        calls, stopped = 0, "max_iters"
+        try:
+            while calls < self.calls:
+                body.set_q(q)
+                out = p.calculateInverseKinematics(body.body, body.ee, pt, **kwargs)
+                calls += 1
+                new = np.asarray(out, dtype=float)[body.order]
+                if not np.all(np.isfinite(new)):
+                    return result(kin, target, q, tol_pos, tol_rot, calls, stopped="error",
+                                  history=np.array(hist) if record else None,
+                                  message="pybullet returned a non-finite q; kept the last finite q")
+                if record:
+                    hist[-1] = (*hist[-1][:2], float(np.linalg.norm(new - q)))
+                q = new
+                pos, rot = errors(kin, target, q)
+                if record:
+                    hist.append((pos, rot, 0.0))
+                if pos <= tol_pos and rot <= tol_rot:
+                    break
+                if deadline_ns is not None and time.perf_counter_ns() > deadline_ns:
+                    stopped = "timeout"
+                    break
+        except p.error as e:
+            return error_result(kin, target, q0, e, calls)
+        return result(kin, target, q, tol_pos, tol_rot, calls, stopped=stopped,
+                      history=np.array(hist) if record else None)
