@@ -286,6 +286,8 @@ def build_parser() -> argparse.ArgumentParser:
     gate.add_subcommand(sub)
     from . import plots  # figures (issue 10): options and logic live in harness/plots.py
     plots.add_subcommand(sub)
+    from . import bench  # speed (issue 7): options and logic live in harness/bench.py
+    bench.add_subcommand(sub)
     return ap
 
 

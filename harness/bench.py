@@ -1,0 +1,285 @@
+"""``ikbench bench``: the fast path against every installed peer, on the same targets, in one process.
+
+For each robot: the first ``n`` trials of the ``reachable`` suite (targets at the FK of uniform random
+configurations, random starts within the limits: exactly what ``ikbench run`` draws for the same seed).
+Each solver gets one untimed warm-up solve, then every trial is timed alone with ``perf_counter_ns``
+and the garbage collector off. Success is decided here, never by the solver: MuJoCo FK of the
+returned q within ``tol_pos`` / ``tol_rot`` (default 1e-5 m, 1e-4 rad) and q inside the joint limits.
+Peers solve the first ``peer_n`` of the same trials (they are 10-1000x slower), each within a time
+budget; their speed ratios are taken against the fast path on that same subset.
+
+The batch line times one ``solve_batch`` call over ``batch_n`` trials, with every core busy (numba
+prange), after a warm-up call; it is re-checked the same way. The compiled kernels' first-call time
+(compilation, or loading numba's cache) is reported apart.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import os
+import platform
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+import robots
+import solvers
+from robots.errors import InputError
+from robots.spatial import rotation_angle
+
+from . import suites
+
+FAST = "lm-fast"
+REF_PEERS = ("rtb-lm", "pybullet")
+DEFAULTS = dict(n=2000, peer_n=300, batch_n=20000, seed=0, tol_pos=1e-5, tol_rot=1e-4, max_iters=3000,
+                timeout=1.0, peer_budget=60.0)
+
+
+@dataclass
+class Line:
+    """One solver's measurement on one robot."""
+
+    robot: str
+    solver: str
+    times: np.ndarray  # [s] per solve
+    ok: np.ndarray  # bool per solve, by the MuJoCo re-check
+    iterations: np.ndarray
+    errors: int = 0
+    note: str = ""
+
+    @property
+    def n(self) -> int:
+        return len(self.times)
+
+    @property
+    def success(self) -> float:
+        return float(self.ok.mean()) if self.n else math.nan
+
+    @property
+    def median(self) -> float:
+        return float(np.median(self.times)) if self.n else math.nan
+
+    @property
+    def p95(self) -> float:
+        return float(np.percentile(self.times, 95)) if self.n else math.nan
+
+    @property
+    def rate(self) -> float:
+        return self.n / float(self.times.sum()) if self.n else math.nan
+
+
+def recheck(check_kin, target, q, tol_pos: float, tol_rot: float) -> bool:
+    """MuJoCo FK of q within tolerance of target, q finite and inside the joint limits."""
+    q = np.asarray(q, dtype=float)
+    if q.shape != (check_kin.dof,) or not np.all(np.isfinite(q)) or not check_kin.within_limits(q):
+        return False
+    p, R = check_kin.fk(q)
+    d = target.p - p
+    if math.sqrt(d @ d) > tol_pos:
+        return False
+    return check_kin.position_only or rotation_angle(target.R @ R.T) <= tol_rot
+
+
+def time_solver(name: str, solver, kin, check_kin, trials, opts, budget_s: float = math.inf) -> Line:
+    """Time ``solver`` on each trial alone (gc off), re-check each answer; stop early past budget_s."""
+    tol_pos, tol_rot, max_iters = opts["tol_pos"], opts["tol_rot"], opts["max_iters"]
+    timeout_ns = int(opts["timeout"] * 1e9)
+    t = trials[0]
+    try:  # warm-up, dropped: imports, model building, first-call compilation
+        solver.solve(kin, t.targets[0], np.array(t.q0), tol_pos, tol_rot, max_iters, seed=t.seed, record=False)
+    except Exception as e:  # a broken peer is reported, not fatal to the bench
+        return Line(kin.robot.name, name, np.zeros(0), np.zeros(0, bool), np.zeros(0), 1,
+                    f"warm-up failed: {' '.join(str(e).split())[:120]}")
+    times, ok, its = [], [], []
+    errors = 0
+    spent = 0.0
+    solve = solver.solve
+    for t in trials:
+        q0 = np.array(t.q0, dtype=float)
+        target = t.targets[0]
+        gc.disable()
+        t0 = time.perf_counter_ns()
+        try:
+            res = solve(kin, target, q0, tol_pos, tol_rot, max_iters, seed=t.seed, record=False,
+                        deadline_ns=t0 + timeout_ns)
+        except Exception:
+            res = None
+        t1 = time.perf_counter_ns()
+        gc.enable()
+        dt = (t1 - t0) * 1e-9
+        times.append(dt)
+        spent += dt
+        if res is None:
+            errors += 1
+            ok.append(False)
+            its.append(0)
+        else:
+            ok.append(recheck(check_kin, target, res.q, tol_pos, tol_rot))
+            its.append(res.iterations)
+        if spent > budget_s:
+            break
+    note = f"time budget {budget_s:g} s reached after {len(times)} solves" if len(times) < len(trials) else ""
+    return Line(kin.robot.name, name, np.array(times), np.array(ok, bool), np.array(its), errors, note)
+
+
+def time_batch(solver, kin, check_kin, trials, opts) -> dict:
+    """One warm-up and one timed solve_batch over all trials; success by the MuJoCo re-check."""
+    targets = [t.targets[0] for t in trials]
+    Q0 = np.array([t.q0 for t in trials])
+    args = (opts["tol_pos"], opts["tol_rot"], opts["max_iters"])
+    seed = trials[0].seed
+    solver.solve_batch(kin, targets[: min(64, len(targets))], Q0[: min(64, len(targets))], *args, seed=seed)
+    gc.disable()
+    t0 = time.perf_counter_ns()
+    batch = solver.solve_batch(kin, targets, Q0, *args, seed=seed)
+    elapsed = (time.perf_counter_ns() - t0) * 1e-9
+    gc.enable()
+    ok = np.array([recheck(check_kin, t, q, opts["tol_pos"], opts["tol_rot"]) for t, q in zip(targets, batch.q)])
+    threads = _threads()
+    return {"n": len(trials), "seconds": elapsed, "rate": len(trials) / elapsed, "success": float(ok.mean()),
+            "agree": float((ok == batch.success).mean()), "threads": threads}
+
+
+def _threads() -> int:
+    try:
+        import numba
+        return int(numba.get_num_threads())
+    except ImportError:
+        return 1
+
+
+def _fmt_us(s: float) -> str:
+    return "-" if not math.isfinite(s) else f"{s * 1e6:.1f}"
+
+
+def _ratio(ref: Line | None, line: Line, fast_on_subset: Line | None) -> str:
+    """How many times faster (median) the fast path is than ``ref``: ref median / fast median, same targets."""
+    if ref is None or not ref.n or fast_on_subset is None:
+        return "-"
+    if line.solver == FAST:
+        return f"{ref.median / fast_on_subset.median:.1f}x"
+    return ""
+
+
+def subset(line: Line, n: int) -> Line:
+    return Line(line.robot, line.solver, line.times[:n], line.ok[:n], line.iterations[:n], line.errors, line.note)
+
+
+def load_text() -> str:
+    try:
+        a, b, c = os.getloadavg()
+        return f"load average {a:.2f} {b:.2f} {c:.2f} on {os.cpu_count()} cores"
+    except OSError:
+        return f"load average unknown, {os.cpu_count()} cores"
+
+
+def run(robot_names, solver_names=None, out=sys.stdout, **kw) -> dict:
+    """Run the bench; print the tables to ``out``; return every measurement."""
+    opts = dict(DEFAULTS)
+    unknown = set(kw) - set(opts)
+    if unknown:
+        raise InputError(f"unknown bench option {sorted(unknown)[0]!r}")
+    opts.update({k: v for k, v in kw.items() if v is not None})
+    from solvers import fast
+
+    if solver_names is None:
+        peers = [n for n in solvers.GROUPS["peers"]() if solvers.available(n)[0]]
+        solver_names = [FAST] + peers
+    missing = [n for n in solvers.GROUPS["peers"]() if not solvers.available(n)[0]]
+    p = lambda *a: print(*a, file=out, flush=True)  # noqa: E731
+    p(f"# ikbench bench  ({platform.processor() or platform.machine()}, python {platform.python_version()}, "
+      f"numpy {np.__version__})")
+    p(f"start: {load_text()}")
+    info = fast.warmup()
+    p(f"compiled kernels: {'numba' if info['compiled'] else 'interpreted fallback (numba absent)'}; first call "
+      f"{info['seconds']:.2f} s ({info['cache_hits']} cache hits, {info['cache_misses']} misses; cache in "
+      f"{info['cache_dir']}); batch threads {_threads()}")
+    p(f"targets: suite reachable, random starts, seed {opts['seed']}; success = MuJoCo FK within "
+      f"{opts['tol_pos']:g} m and {opts['tol_rot']:g} rad, inside the limits; max_iters {opts['max_iters']}, "
+      f"timeout {opts['timeout']:g} s per solve")
+    if missing:
+        p(f"peers not installed: {', '.join(missing)}")
+    results = {"warmup": info, "opts": opts, "robots": {}}
+    header = (f"{'robot':<8} {'solver':<16} {'n':>6} {'success':>8} {'solves/s':>10} {'median us':>10} "
+              f"{'p95 us':>9} {'iters med':>9} {'vs rtb-lm':>10} {'vs pybullet':>11}  note")
+    for rname in robot_names:
+        robot = robots.load(rname)
+        trials = suites.make("reachable", robot, max(opts["n"], opts["peer_n"]), seed=opts["seed"])
+        lines: dict[str, Line] = {}
+        for sname in solver_names:
+            solver = solvers.make(sname)
+            ok, why = solver.supports(robot.kinematics())
+            if not ok:
+                continue
+            is_peer = solvers.get_class(sname).peer
+            n = opts["peer_n"] if is_peer else opts["n"]
+            kin, check = robot.kinematics(), robot.kinematics()
+            lines[sname] = time_solver(sname, solver, kin, check, trials[:n], opts,
+                                       opts["peer_budget"] if is_peer else math.inf)
+        p("")
+        p(header)
+        for sname, line in lines.items():
+            refs = []
+            for ref in REF_PEERS:
+                r = lines.get(ref)
+                f = subset(lines[FAST], r.n) if (r is not None and FAST in lines) else None
+                refs.append(_ratio(r, line, f))
+            p(f"{rname:<8} {sname:<16} {line.n:>6} {100 * line.success:>7.2f}% {line.rate:>10.0f} "
+              f"{_fmt_us(line.median):>10} {_fmt_us(line.p95):>9} {np.median(line.iterations) if line.n else 0:>9.0f} "
+              f"{refs[0]:>10} {refs[1]:>11}  {line.note}{'; %d errors' % line.errors if line.errors else ''}")
+        batch = None
+        if FAST in lines and opts["batch_n"] > 0:
+            btrials = suites.make("reachable", robot, opts["batch_n"], seed=opts["seed"])
+            batch = time_batch(solvers.make(FAST), robot.kinematics(), robot.kinematics(), btrials, opts)
+            p(f"{rname:<8} {FAST + ' batch':<16} {batch['n']:>6} {100 * batch['success']:>7.2f}% "
+              f"{batch['rate']:>10.0f}  (one solve_batch call, {batch['threads']} threads, "
+              f"{batch['seconds']:.3f} s; solver verdict agrees with the re-check on "
+              f"{100 * batch['agree']:.2f}%)")
+        results["robots"][rname] = {"lines": lines, "batch": batch}
+    p("")
+    p(f"end: {load_text()}")
+    p("vs X = X's median per solve / lm-fast's median per solve on the same targets (higher: lm-fast faster).")
+    return results
+
+
+def add_subcommand(sub) -> None:
+    """Register ``ikbench bench`` on the CLI's subparsers (harness/cli.py calls this)."""
+    from .cli import _names, _nonneg_int, _pos_float, _pos_int
+
+    p = sub.add_parser("bench", help="the fast path against every installed peer, same targets, one process",
+                       description=__doc__.split("\n\n")[0])
+    p.add_argument("--robots", type=_names, metavar="R,..", help="robots (default: panda,ur5e,iiwa7)")
+    p.add_argument("--solvers", type=_names, metavar="S,..",
+                   help=f"solvers or groups (default: {FAST} and every installed peer)")
+    p.add_argument("--n", type=_pos_int, metavar="N", help=f"timed single solves per own solver (default {DEFAULTS['n']})")
+    p.add_argument("--peer-n", type=_pos_int, metavar="N", help=f"timed solves per peer (default {DEFAULTS['peer_n']})")
+    p.add_argument("--batch-n", type=_nonneg_int, metavar="N",
+                   help=f"targets in the timed batch, 0 to skip (default {DEFAULTS['batch_n']})")
+    p.add_argument("--seed", type=_nonneg_int, metavar="S", help="suite seed (default 0)")
+    p.add_argument("--tol-pos", type=_pos_float, metavar="M", help=f"[m] (default {DEFAULTS['tol_pos']:g})")
+    p.add_argument("--tol-rot", type=_pos_float, metavar="RAD", help=f"[rad] (default {DEFAULTS['tol_rot']:g})")
+    p.add_argument("--max-iters", type=_pos_int, metavar="K",
+                   help=f"iteration budget per solve, restarts included (default {DEFAULTS['max_iters']})")
+    p.add_argument("--timeout", type=_pos_float, metavar="S", help=f"per solve [s] (default {DEFAULTS['timeout']:g})")
+    p.add_argument("--peer-budget", type=_pos_float, metavar="S",
+                   help=f"total time per peer and robot [s] (default {DEFAULTS['peer_budget']:g})")
+    p.set_defaults(func=cmd_bench)
+
+
+def cmd_bench(args) -> int:
+    from .runner import resolve_robots, resolve_solvers
+
+    robot_names = resolve_robots(args.robots) if args.robots else ("panda", "ur5e", "iiwa7")
+    solver_names = list(resolve_solvers(args.solvers)) if args.solvers else None
+    if solver_names is not None:
+        unavailable = [n for n in solver_names if not solvers.available(n)[0]]
+        solver_names = [n for n in solver_names if n not in unavailable]
+        if FAST not in solver_names:
+            solver_names.insert(0, FAST)  # the ratios are the fast path's
+    run(robot_names, solver_names, n=args.n, peer_n=args.peer_n, batch_n=args.batch_n, seed=args.seed,
+        tol_pos=args.tol_pos, tol_rot=args.tol_rot, max_iters=args.max_iters, timeout=args.timeout,
+        peer_budget=args.peer_budget)
+    return 0
