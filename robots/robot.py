@@ -114,18 +114,15 @@ def _check_finite(m: mujoco.MjModel, path: Path) -> None:
     """
     for field, obj, what in _FINITE_FIELDS:
         a = np.asarray(getattr(m, field)).reshape(getattr(m, field).shape[0], -1)
-        ids = np.arange(len(a))
-        if field == "jnt_range":  # an unlimited joint's range is not read
-            ids = np.flatnonzero(np.asarray(m.jnt_limited, dtype=bool))
-            a = a[ids]
+        # (jnt_range too for unlimited joints: MuJoCo's default is 0 0, so a nan there was written by
+        # the user, and autolimits quietly turns such a joint unlimited.)
         bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
         if len(bad):
-            i = int(ids[bad[0]])
+            i = int(bad[0])
             kind = {mujoco.mjtObj.mjOBJ_BODY: "body", mujoco.mjtObj.mjOBJ_JOINT: "joint",
                     mujoco.mjtObj.mjOBJ_SITE: "site"}[obj]
             name = mujoco.mj_id2name(m, obj, i) or f"#{i}"
-            raise ModelError(f"robot model {path}: {kind} {name!r} has a non-finite {what} "
-                             f"{np.asarray(a[bad[0]]).tolist()}")
+            raise ModelError(f"robot model {path}: {kind} {name!r} has a non-finite {what} {a[i].tolist()}")
     if not np.all(np.isfinite(m.qpos0)):
         raise ModelError(f"robot model {path}: a joint has a non-finite ref (qpos0 {m.qpos0.tolist()})")
 
@@ -177,7 +174,8 @@ class Robot:
         if vid >= 0:
             if m.numeric_size[vid] != self.dof:
                 raise ModelError(f"robot model {self.path}: custom numeric 'velocity_limits' has "
-                                 f"{int(m.numeric_size[vid])} values; the robot has {self.dof} joints")
+                                 f"{int(m.numeric_size[vid])} values; the robot has {self.dof} "
+                                 f"joint{'s' if self.dof != 1 else ''}")
             adr = m.numeric_adr[vid]
             vel = np.array(m.numeric_data[adr:adr + self.dof], dtype=float)
             if not (np.all(np.isfinite(vel)) and np.all(vel > 0)):
