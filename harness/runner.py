@@ -66,7 +66,7 @@ QUICK_N = 20
 DEFAULT_TIMEOUT = 10.0  # [s] per solve
 DEFAULT_MAX_ITERS = 200
 HISTORY_TRIALS = 10  # histories are kept for trials 0..HISTORY_TRIALS-1 of each combination
-HARD_LIMIT_GRACE = 1.0  # [s] beyond timeout x solves before a worker is killed
+HARD_LIMIT_GRACE = 1.0  # [s] a solve is killed at timeout + max(grace, timeout) after it started
 UNIT_MAX = 25  # trials per unit handed to a worker
 FLUSH_EVERY = 0.5  # [s] journal flush period
 CALIBRATION = {"robot": "panda", "calls": 300, "repeats": 7, "configurations": 16, "damping": 0.05}
@@ -290,16 +290,22 @@ class _Context:
         self.hi = self.robot.joint_limits[:, 1]
         self.error = ""
         self.solver = None
+        self.tick = _no_tick  # called before every solve: the parent's hard time limit counts from it
         try:
             self.solver = solvers.make(solver_name)
         except Exception as e:
             self.error = f"solver could not be constructed: {_one_line(e)}"
 
 
+def _no_tick() -> None:
+    pass
+
+
 def _timed_solve(ctx: _Context, target, q0, cfg: RunConfig, seed: int):
     """(IKResult or None, error text, elapsed [s]) of one solve, timed alone with gc off."""
     budget = int(cfg.timeout * 1e9)
     q0 = np.array(q0, dtype=float)  # a fresh, writable copy, made before timing
+    ctx.tick()
     solve = ctx.solver.solve
     err = ""
     res = None
@@ -331,6 +337,12 @@ def _check(ctx: _Context, target, res) -> dict:
     viol = float(max(0.0, np.max(ctx.lo - q), np.max(q - ctx.hi)))
     return {"q": q, "pos_err": pos_err, "rot_err": rot_err, "limit_violation": viol,
             "manipulability": ctx.check.manipulability(q)}
+
+
+@dataclass(frozen=True)
+class _TrialId:
+    index: int
+    seed: int
 
 
 def _row(combo, trial, **kw) -> list:
@@ -455,28 +467,39 @@ def _worker_main(conn, cfg_dict: dict, modules: list[str]) -> None:
             return
         combo = Combo(*task["combo"])
         key = (combo.robot, combo.solver)
-        ctx = cache.get(key)
-        if ctx is None:
-            ctx = _Context(combo.robot, combo.solver)
-            cache[key] = ctx
-            if len(cache) > 16:
-                cache.popitem(last=False)
-        cache.move_to_end(key)
-        robot = robots_cache.setdefault(combo.robot, ctx.robot)
-        for idx in task["indices"]:
-            trial = suites.trial(combo.suite, robot, idx, cfg.seed, cfg.start)
-            conn.send(("start", idx))
-            if ctx.solver is None:
-                row, h, f = _row(combo, trial, error=ctx.error), [], []
-            else:
-                if key not in warmed:
-                    warmed.add(key)
-                    _warm_up(ctx, trial, cfg)
-                if combo.suite == "trajectory":
-                    row, h, f = run_trajectory_trial(ctx, combo, trial, cfg, calib_s)
+        pending = list(task["indices"])
+        try:
+            ctx = cache.get(key)
+            if ctx is None:
+                ctx = _Context(combo.robot, combo.solver)
+                ctx.tick = lambda: conn.send(("tick",))
+                cache[key] = ctx
+                if len(cache) > 16:
+                    cache.popitem(last=False)
+            cache.move_to_end(key)
+            robot = robots_cache.setdefault(combo.robot, ctx.robot)
+            while pending:
+                idx = pending[0]
+                conn.send(("start", idx))
+                trial = suites.trial(combo.suite, robot, idx, cfg.seed, cfg.start)
+                if ctx.solver is None:
+                    row, h, f = _row(combo, trial, error=ctx.error), [], []
                 else:
-                    row, h, f = run_point_trial(ctx, combo, trial, cfg, calib_s)
-            conn.send(("row", idx, row, h, f))
+                    if key not in warmed:
+                        warmed.add(key)
+                        _warm_up(ctx, trial, cfg)
+                    if combo.suite == "trajectory":
+                        row, h, f = run_trajectory_trial(ctx, combo, trial, cfg, calib_s)
+                    else:
+                        row, h, f = run_point_trial(ctx, combo, trial, cfg, calib_s)
+                conn.send(("row", idx, row, h, f))
+                pending.pop(0)
+        except (OSError, EOFError):
+            return  # the parent is gone
+        except Exception as e:  # a fault of the harness itself: the unit's remaining trials record it
+            msg = f"harness error: {_one_line(e)}"
+            for idx in pending:
+                conn.send(("lost", idx, msg))
         conn.send(("done",))
 
 
@@ -779,25 +802,30 @@ def _schedule(cfg: RunConfig, units: deque, journal: Journal, meta: dict, meta_p
         workers.append(w)
         return w
 
-    def record_lost(w: _Worker, message: str, status: str):
-        """The trial in flight on w is lost: record it, and put the rest of its unit back."""
+    def record_lost(w: _Worker, message: str, status: str, requeue: bool = True):
+        """The trial in flight on w is lost: record it, and put the rest of its unit back.
+
+        A worker that died between trials costs the next trial of its unit (the one it was
+        about to start), so a fault outside any solve cannot loop forever.
+        """
         combo, todo = w.unit
+        if w.current is None and todo:
+            w.current = (todo[0], time.monotonic())
         if w.current is not None:
             idx, t0 = w.current
-            robot = robots.load(combo.robot) if combo.robot not in rcache else rcache[combo.robot]
-            rcache[combo.robot] = robot
-            trial = suites.trial(combo.suite, robot, idx, cfg.seed, cfg.start)
+            trial = _TrialId(idx, suites.trial_seed(cfg.seed, combo.robot, combo.suite, idx))
             row = _row(combo, trial, status=status, time_s=time.monotonic() - t0, error=message)
             journal.add(combo.index, "trials", [row])
             bar.advance(1)
             if todo and todo[0] == idx:
                 todo.popleft()
+        w.current = None
+        if not requeue:
+            return
         if todo:
             units.appendleft((combo, list(todo)))
         w.unit = None
-        w.current = None
 
-    rcache: dict = {}
     for _ in range(nworkers):
         spawn()
     try:
@@ -831,6 +859,12 @@ def _schedule(cfg: RunConfig, units: deque, journal: Journal, meta: dict, meta_p
                             raise RunError(f"a worker process could not start: {msg[1]}")
                         elif kind == "start":
                             w.current = (msg[1], time.monotonic())
+                        elif kind == "tick":
+                            if w.current is not None:
+                                w.current = (w.current[0], time.monotonic())
+                        elif kind == "lost":
+                            w.current = (msg[1], time.monotonic())
+                            record_lost(w, msg[2], "error", requeue=False)
                         elif kind == "row":
                             _, idx, row, hrows, frows = msg
                             combo, todo = w.unit
@@ -865,7 +899,7 @@ def _schedule(cfg: RunConfig, units: deque, journal: Journal, meta: dict, meta_p
                 if w.current is None:
                     continue
                 combo = w.unit[0]
-                limit = cfg.timeout * (suites.n_solves(combo.suite) + 1) + HARD_LIMIT_GRACE
+                limit = cfg.timeout + max(HARD_LIMIT_GRACE, cfg.timeout)
                 if now - w.current[1] > limit:
                     w.kill()
                     workers.remove(w)

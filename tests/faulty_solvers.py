@@ -1,0 +1,104 @@
+"""Solvers with injected faults, for the runner's fault-containment tests.
+
+Not a test module: the tests import it, and name it in ``IKBENCH_PLUGINS`` so that the
+runner's worker processes import it too. Each fault hits only the trials whose seed
+selects it, so a test can check that the fault costs only those trials; the others are
+solved by damped least squares.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import numpy as np
+
+from solvers.base import IKResult, register
+from solvers.jacobian import DLS
+
+FAULT_MESSAGE = "injected fault"
+
+
+def hit(seed, every: int) -> bool:
+    """True for the trials this fault hits: seed divisible by ``every``."""
+    return seed is not None and seed % every == 0
+
+
+class _Faulty(DLS):
+    family = "test-fault"
+    every = 2
+
+    def solve(self, kin, target, q0, tol_pos=1e-4, tol_rot=1e-3, max_iters=200, *, seed=None, record=True,
+              deadline_ns=None):
+        if hit(seed, self.every):
+            return self.fault(kin, q0, deadline_ns)
+        return super().solve(kin, target, q0, tol_pos, tol_rot, max_iters, seed=seed, record=record,
+                             deadline_ns=deadline_ns)
+
+
+@register
+class Raises(_Faulty):
+    name = "fault-raise"
+    description = "test fault: raises RuntimeError on even seeds"
+
+    def fault(self, kin, q0, deadline_ns):
+        raise RuntimeError(FAULT_MESSAGE)
+
+
+@register
+class ReturnsNaN(_Faulty):
+    name = "fault-nan"
+    description = "test fault: returns a NaN configuration on even seeds"
+
+    def fault(self, kin, q0, deadline_ns):
+        q = np.full(kin.dof, np.nan)
+        return IKResult(q=q, success=True, iterations=1, pos_err=0.0, rot_err=0.0, status="converged")
+
+
+@register
+class Hangs(_Faulty):
+    name = "fault-hang"
+    description = "test fault: ignores its deadline and sleeps for an hour on seeds divisible by 3"
+    every = 3
+
+    def fault(self, kin, q0, deadline_ns):
+        time.sleep(3600)
+
+
+@register
+class Overruns(_Faulty):
+    name = "fault-overrun"
+    description = "test fault: works until its deadline, then returns status timeout, on seeds divisible by 3"
+    every = 3
+
+    def fault(self, kin, q0, deadline_ns):
+        while time.perf_counter_ns() < deadline_ns:
+            time.sleep(0.001)
+        q = np.array(q0, dtype=float)
+        return IKResult(q=q, success=False, iterations=0, pos_err=1.0, rot_err=1.0, status="timeout",
+                        message="per-solve time budget exceeded")
+
+
+@register
+class Dies(_Faulty):
+    name = "fault-die"
+    description = "test fault: kills its own process (SIGKILL) on seeds divisible by 4"
+    every = 4
+
+    def fault(self, kin, q0, deadline_ns):
+        os.kill(os.getpid(), signal.SIGKILL)
+        time.sleep(10)
+
+
+@register
+class Slow(DLS):
+    """DLS that sleeps a little before every solve: gives the kill-and-resume test time to kill."""
+
+    name = "fault-slow"
+    description = "test fault: damped least squares after a 20 ms sleep"
+    family = "test-fault"
+
+    def solve(self, *args, **kwargs):
+        time.sleep(0.02)
+        return super().solve(*args, **kwargs)
