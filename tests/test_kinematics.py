@@ -255,3 +255,50 @@ def test_fk_matches_pybullet_urdf(name, pybullet_client):
     pb.removeBody(uid, physicsClientId=cid)
     assert worst_p < REF_TOL, f"{name}: position off pybullet by {worst_p:.3g} m"
     assert worst_r < REF_TOL, f"{name}: rotation off pybullet by {worst_r:.3g} rad"
+
+
+GENERAL_MJCF = """<mujoco model="general">
+  <compiler angle="radian" autolimits="true"/>
+  <worldbody>
+    <body name="base" pos="0.1 -0.2 0.3" quat="0.9 0.1 -0.3 0.2">
+      <joint name="slide" type="slide" axis="1 1 0" range="-0.5 0.5" ref="0.1"/>
+      <geom type="sphere" size="0.05"/>
+      <body name="two" pos="0 0 0.4" euler="0.3 -0.2 0.5">
+        <joint name="h1" axis="0 1 0" pos="0.05 0 -0.1" range="-2 2" ref="0.4"/>
+        <joint name="h2" axis="1 0 2" pos="0 0.03 0" range="-2 2"/>
+        <geom type="capsule" size="0.03" fromto="0 0 0 0.5 0 0"/>
+        <body name="tip" pos="0.5 0 0">
+          <joint name="h3" axis="0 0 -1" range="-1 1" ref="-0.2"/>
+          <joint name="s2" type="slide" axis="0 0 1" range="-0.1 0.3"/>
+          <geom type="sphere" size="0.02"/>
+          <site name="tool" pos="0.1 0.02 -0.03" quat="0.5 0.5 -0.5 0.5"/>
+        </body>
+      </body>
+      <body name="branch" pos="0 0.3 0">
+        <joint name="hb" axis="0 0 1" range="-1 1"/>
+        <geom type="sphere" size="0.02"/>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_chain_handles_slides_joint_anchors_refs_and_several_joints_per_body(tmp_path):
+    """On a user model with slides, off-origin hinge anchors, nonzero refs (qpos0), two joints in one
+    body, a tilted site and a side branch, the chain still equals MuJoCo to 1e-10 (pose and Jacobian)."""
+    path = tmp_path / "general.xml"
+    path.write_text(GENERAL_MJCF)
+    r = robots.load(str(path), ee_site="tool")
+    kin, chain = r.kinematics(), r.chain()
+    assert [l.joint for l in chain.links] == ["slide", "hinge", "hinge", "hinge", "slide"]
+    assert [l.q0 for l in chain.links] == [0.1, 0.4, 0.0, -0.2, 0.0]
+    Q = configs(r, "general")
+    P, Rs = chain.fk_batch(Q)
+    Js = chain.jacobian_batch(Q)
+    for i, q in enumerate(Q):
+        p, R, J = kin.fk_jacobian(q)
+        assert np.linalg.norm(P[i] - p) < CHAIN_TOL and rotation_angle(Rs[i] @ R.T) < CHAIN_TOL
+        np.testing.assert_allclose(Js[i], J, rtol=0, atol=CHAIN_TOL)
+        np.testing.assert_array_equal(J[:, 5], 0.0)  # the branch joint does not move the tool
+        np.testing.assert_allclose(J, finite_difference_jacobian(kin.fk, q), rtol=0, atol=FD_TOL)
