@@ -212,6 +212,10 @@ def test_ur5e_at_zero_is_the_stretched_dh_pose():
 # fixed joint panda_joint8 0.107 m past joint 7 along its z; no hand). iiwa7: our ee site is the
 # frame of lbr_iiwa_link_7 moved by the fixed offset (0, 0, 0.045) m along that frame's z, with
 # the same rotation (the media flange; the URDF has no flange link).
+# pybullet hands link poses back rounded to float32 (every coordinate of getLinkState's world
+# position and quaternion is exactly a float32), so agreement is ~1e-7, not ~1e-15; 1e-6 keeps
+# a margin over that rounding while any real kinematic difference (>= 1e-5 m in the MJCF's
+# printed parameters) would fail.
 PYBULLET_REFERENCES = {
     "panda": ("franka_panda/panda.urdf", "panda_link8", (0.0, 0.0, 0.0)),
     "iiwa7": ("kuka_iiwa/model.urdf", "lbr_iiwa_link_7", (0.0, 0.0, 0.045)),
