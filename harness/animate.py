@@ -2,9 +2,9 @@
 
 The run's CSVs hold errors, not joint configurations, so the frames are recomputed: the
 trajectory suite gives the same targets and start for the same seed, and one solver of the run
-(``dls`` when it was run) tracks them, warm-started from frame to frame as the runner does.
+(its best on that suite, dls on a tie) tracks them, warm-started frame to frame as the runner does.
 Each frame shows the arm at its solution, the target as a green sphere (with its orientation
-as a small RGB triad on arms with an orientation task) and the end effector's trail.
+as a small RGB triad on arms with an orientation task) and the end effector's trail in magenta.
 
 Rendering is offscreen (``mujoco.Renderer``); ``MUJOCO_GL`` defaults to ``egl`` so that no
 display is needed. It may be set to ``osmesa`` where EGL is missing.
@@ -26,8 +26,8 @@ WIDTH, HEIGHT = 400, 300  # [px] of each GIF frame
 FRAME_MS = 80  # [ms] per frame in the GIF
 MAX_FRAMES = 60  # frames beyond this are subsampled evenly
 TARGET_RGBA = (0.1, 0.85, 0.2, 0.55)
-TRAIL_RGBA = (0.9, 0.2, 0.2, 0.8)
-ARM_ALPHA = 0.6  # opacity of the arm, so a target inside a link shows through
+TRAIL_RGBA = (0.85, 0.2, 0.85, 0.9)  # magenta: not to be confused with the red x axis
+ARM_ALPHA = 0.75  # opacity of the arm, so a target inside a link shows through
 PREFERRED_SOLVERS = ("dls", "dls-adaptive", "lm", "sdls", "pinv")
 
 
@@ -114,8 +114,8 @@ def _camera(robot, points: np.ndarray) -> mujoco.MjvCamera:
         cam.elevation, cam.azimuth = -75.0, 90.0
         cam.distance = 1.5 * span
     else:
-        cam.elevation, cam.azimuth = -20.0, 135.0
-        cam.distance = 1.5 * span
+        cam.elevation, cam.azimuth = -25.0, 135.0
+        cam.distance = 1.3 * span
     cam.lookat[:] = centre
     return cam
 
@@ -222,20 +222,16 @@ def _run_setting(meta: dict, key: str, default):
 
 
 def animation_solver(run, robot: str) -> str:
-    """The solver to animate on ``robot``: ``dls`` (or a preferred damped method) when the run has
-    it, else the run's solver with the best trajectory success, else ``dls``."""
+    """The solver to animate on ``robot``: the run's solver with the best trajectory success
+    (ties broken by ``PREFERRED_SOLVERS``, then name); ``dls`` when none of the run's can run here."""
     import solvers
 
     s = run.summary[run.summary["robot"] == robot]
-    ran = set(s["solver"])
-    for name in PREFERRED_SOLVERS:
-        if name in ran and name in solvers.names():
-            return name
-    t = s[s["suite"] == "trajectory"].sort_values(["success_rate", "solver"], ascending=[False, True])
-    for name in list(t["solver"]) + sorted(ran):
-        if name in solvers.names() and solvers.available(name)[0]:
-            return name
-    return "dls"
+    traj = s[s["suite"] == "trajectory"].set_index("solver")["success_rate"]
+    rank = {n: i for i, n in enumerate(PREFERRED_SOLVERS)}
+    ran = [n for n in dict.fromkeys(s["solver"]) if n in solvers.names() and solvers.available(n)[0]]
+    ran.sort(key=lambda n: (-float(traj.get(n, 0.0)), rank.get(n, len(rank)), n))
+    return ran[0] if ran else "dls"
 
 
 def track_trajectory(robot, trial, solver, tol_pos: float, tol_rot: float, max_iters: int):
@@ -249,7 +245,7 @@ def track_trajectory(robot, trial, solver, tol_pos: float, tol_rot: float, max_i
     qs, pe, re = [], [], []
     for target in trial.targets:
         res = solver.solve(kin, target, q, tol_pos=tol_pos, tol_rot=tol_rot, max_iters=max_iters,
-                           seed=trial.seed, record=False)
+                           seed=trial.seed, record=True)  # as the runner calls it
         q = np.array(res.q, float)
         p, R = kin.fk(q)
         e_p, e_r = target.error(type(target)(p, R))

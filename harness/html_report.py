@@ -97,7 +97,7 @@ COLUMNS = (  # header, summary.csv column(s), formatter
 def summary_tables(summary) -> str:
     """One HTML table per suite, rows robot x solver in the order of summary.csv."""
     out = []
-    for suite in dict.fromkeys(summary["suite"]):
+    for suite in plots.ordered_suites(summary["suite"]):
         g = summary[summary["suite"] == suite]
         cols = [c for c in COLUMNS if all(k in g.columns for k in c[1])]
         head = "".join(f'<th class="{"l" if i < 2 else ""}">{html.escape(h)}</th>' for i, (h, _, _) in enumerate(cols))

@@ -36,7 +36,6 @@ if TYPE_CHECKING:
 plt = None  # matplotlib.pyplot, imported on first use (see _pyplot): `ikbench list` need not pay for it
 
 PLOTS_HINT = "pip install 'ikbench[plots]'"
-REQUIRED = ("trials.csv", "summary.csv")
 LOG_FLOOR = 1e-12  # [m] or [rad]: errors below this (an exact 0) are drawn at this floor on log axes
 DPI = 100
 PANEL_W, PANEL_H = 4.2, 3.4  # [in] one panel
@@ -118,17 +117,12 @@ def load_run(run_dir) -> RunData:
     """Read a run directory written by ``ikbench run``.
 
     Raises:
-        RunError: DIR does not exist, is not a directory, or lacks trials.csv / summary.csv,
-            or one of its CSVs is unreadable or lacks a column the figures need.
+        RunError: DIR is not a finished run (see ``harness.report.check_run_dir``), or one of its
+            CSVs is unreadable or lacks a column the figures need.
     """
-    d = Path(run_dir)
-    if not d.exists():
-        raise RunError(f"run directory {str(d)!r} does not exist")
-    if not d.is_dir():
-        raise RunError(f"{str(d)!r} is not a directory")
-    missing = [f for f in REQUIRED if not (d / f).is_file()]
-    if missing:
-        raise RunError(f"no {' or '.join(missing)} in {str(d)!r}; not an ikbench run directory?")
+    from . import report
+
+    d = report.check_run_dir(run_dir)  # the same verdict as `ikbench report` and `compare`
     trials = _read_csv(d / "trials.csv", TRIAL_COLUMNS)
     summary = _read_csv(d / "summary.csv", SUMMARY_COLUMNS)
     if summary.empty:
@@ -146,6 +140,22 @@ def load_run(run_dir) -> RunData:
 
 # ------------------------------------------------------------------------------------------------
 # helpers
+
+
+def ordered_suites(names) -> list[str]:
+    """The suites among ``names`` in DESIGN.md's order (reachable, near-singular, unreachable,
+    trajectory), any others after them."""
+    from .suites import SUITES
+
+    names = list(dict.fromkeys(names))
+    return [s for s in SUITES if s in names] + [s for s in names if s not in SUITES]
+
+
+def solves_per_trial(suite: str) -> int:
+    """Solves in one trial of ``suite`` (the frames of a trajectory; else 1)."""
+    from .suites import SUITES, n_solves
+
+    return n_solves(suite) if suite in SUITES else 1
 
 
 def solver_colours(solvers: list[str]) -> dict[str, tuple]:
@@ -188,12 +198,23 @@ LEGEND_COLUMNS = 6
 LEGEND_ROW_H = 0.28  # [in] one row of the legend under the panels
 
 
+def _legend_height(n_legend: int) -> float:
+    return 0.35 + LEGEND_ROW_H * math.ceil(max(n_legend, 1) / LEGEND_COLUMNS)
+
+
+def figure_inches(nrows: int, ncols: int, n_legend: int) -> tuple[float, float]:
+    """(width, height) [in] of a figure of nrows x ncols panels and a legend of n_legend entries.
+
+    At ``DPI`` dots per inch this is the size of the PNG (figures are saved without cropping).
+    """
+    return max(PANEL_W * ncols, 6.4), PANEL_H * nrows + 0.6 + _legend_height(n_legend)
+
+
 def _grid(nrows: int, ncols: int, n_legend: int, *, sharey="row"):
     """A figure of nrows x ncols panels with room under them for a legend of n_legend entries."""
-    legend_h = 0.35 + LEGEND_ROW_H * math.ceil(max(n_legend, 1) / LEGEND_COLUMNS)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(max(PANEL_W * ncols, 6.4), PANEL_H * nrows + 0.6 + legend_h),
+    fig, axes = plt.subplots(nrows, ncols, figsize=figure_inches(nrows, ncols, n_legend),
                              squeeze=False, sharey=sharey, dpi=DPI)
-    fig._ikbench_legend_h = legend_h
+    fig._ikbench_legend_h = _legend_height(n_legend)
     return fig, axes
 
 
@@ -206,17 +227,28 @@ def _legend(fig, colours: dict[str, tuple], used: list[str], extra=()):
     fig.tight_layout(rect=(0, fig._ikbench_legend_h / fig.get_figheight(), 1, 1))
 
 
-def _log_x(ax, lo: float, hi: float):
-    """Log x axis spanning at least one decade around [lo, hi], labelled at the decades only."""
+def _decade_ticks(axis) -> None:
+    """Label a log axis at its decades only (minor labels crowd a short range)."""
     from matplotlib.ticker import LogLocator, NullFormatter
 
-    lo, hi = lo / 2, hi * 3
-    if hi / lo < 10:
-        mid = math.sqrt(lo * hi)
-        lo, hi = mid / math.sqrt(10), mid * math.sqrt(10)
-    ax.set_xlim(lo, hi)
-    ax.xaxis.set_major_locator(LogLocator(base=10))
-    ax.xaxis.set_minor_formatter(NullFormatter())
+    axis.set_major_locator(LogLocator(base=10))
+    axis.set_minor_formatter(NullFormatter())
+
+
+def _log_limits(lo: float, hi: float) -> tuple[float, float]:
+    """Log-axis limits around data in [lo, hi] (> 0) that reach the powers of ten on either side,
+    so at least two decades are labelled however short the range."""
+    return min(lo / 1.5, 10.0 ** math.floor(math.log10(lo))), max(hi * 1.5, 10.0 ** math.ceil(math.log10(hi)))
+
+
+def _log_axis(ax, which: str, values) -> None:
+    """Log scale on ``which`` ("x" or "y") spanning the positive finite ``values``, decades labelled."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v) & (v > 0)]
+    getattr(ax, f"set_{which}scale")("log")
+    if v.size:
+        getattr(ax, f"set_{which}lim")(*_log_limits(float(v.min()), float(v.max())))
+    _decade_ticks(getattr(ax, f"{which}axis"))
 
 
 def _suite_title(suites) -> str:
@@ -224,7 +256,9 @@ def _suite_title(suites) -> str:
 
 
 def _empty(ax, text: str):
+    """A panel with nothing to draw: the reason in its middle, no ticks."""
     ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, color="0.4")
+    ax.tick_params(axis="x", which="both", bottom=False, labelbottom=False)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -303,10 +337,12 @@ def speed_success_figure(run: RunData) -> Figure:
     """Median time per solve (log x) against success rate with its Wilson interval, per solver.
 
     One panel per robot (columns) and suite (rows; the unreachable suite is left out, since
-    success there is not expected). The solvers towards the top left are the Pareto front.
+    success there is not expected). A trajectory trial's time is divided by its number of frames,
+    so every panel shows the time of one solve. The solvers towards the top left are the Pareto
+    front.
     """
     s = run.summary
-    suites = [x for x in dict.fromkeys(s["suite"]) if x not in NO_SPEED_SUITES] or list(dict.fromkeys(s["suite"]))
+    suites = [x for x in ordered_suites(s["suite"]) if x not in NO_SPEED_SUITES] or ordered_suites(s["suite"])
     robots_ = run.robots
     colours = solver_colours(run.solvers)
     fig, axes = _grid(len(suites), len(robots_), len(run.solvers), sharey=True)
@@ -314,12 +350,14 @@ def speed_success_figure(run: RunData) -> Figure:
     for r, suite in enumerate(suites):
         for c, robot in enumerate(robots_):
             ax = axes[r, c]
-            g = s[(s["suite"] == suite) & (s["robot"] == robot)]
+            g = s[(s["suite"] == suite) & (s["robot"] == robot)].copy()
+            per = solves_per_trial(suite)
+            g["time_median_s"] = g["time_median_s"].astype(float) / per  # a trajectory trial is `per` solves
             ax.set_xscale("log")
             ax.set_ylim(-0.04, 1.04)
             ax.grid(True, which="both", alpha=0.3)
             ax.set_title(f"{robot} — {suite}")
-            ax.set_xlabel("median time per solve [s]")
+            ax.set_xlabel("median time per solve [s]" if per == 1 else f"median time per frame [s] (trial / {per})")
             if c == 0:
                 ax.set_ylabel("success rate (95 % Wilson interval)")
             g = g[np.isfinite(g["time_median_s"].to_numpy(float)) & (g["time_median_s"] > 0)]
@@ -335,7 +373,7 @@ def speed_success_figure(run: RunData) -> Figure:
                             fontsize=7, color=colours[row.solver])
                 if row.solver not in used:
                     used.append(row.solver)
-            _log_x(ax, float(g["time_median_s"].min()), float(g["time_median_s"].max()))
+            _log_axis(ax, "x", g["time_median_s"])
     n = int(s["n"].max())
     fig.suptitle(f"Speed against success (up to {n} trials per point; top left is best)", fontsize=12)
     _legend(fig, colours, sorted(used))
@@ -349,14 +387,15 @@ def speed_success_figure(run: RunData) -> Figure:
 def singularity_figure(run: RunData) -> Figure:
     """The largest joint step against manipulability per solver, log-log, one panel per robot.
 
-    Top row: every frame of the trajectory suite (frames.csv: the joint step of the frame's solve
-    against the manipulability at its solution). Bottom row: every near-singular trial
+    Top row: every frame of the trajectory suite after the first (frames.csv: the joint step
+    |q_k - q_(k-1)| from the previous frame's solution against the manipulability at the frame's
+    solution). Bottom row: every near-singular trial
     (trials.csv: max_dq_norm against min_manipulability). Undamped methods show as points far
     up on the left; damped ones stay low.
     """
     rows = []
     if run.frames is not None and not run.frames.empty:
-        f = run.frames
+        f = run.frames[run.frames["frame"] > 0]  # frame 0's step is the jump from the start configuration
         rows.append(("trajectory (every frame)", f, "manipulability", "dq_norm"))
     t = run.trials
     t = t[t["suite"] == "near-singular"]
@@ -380,18 +419,22 @@ def singularity_figure(run: RunData) -> Figure:
             g = df[df["robot"] == robot]
             x = g[xcol].to_numpy(float)
             y = g[ycol].to_numpy(float)
-            ok = np.isfinite(x) & np.isfinite(y)
+            ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
             if not ok.any():
                 _empty(ax, "no data")
                 continue
-            ax.set_xscale("log")
-            ax.set_yscale("log")
+            _log_axis(ax, "x", x[ok])
+            _log_axis(ax, "y", y[ok])
             for solver, gs in g[ok].groupby("solver", sort=True):
-                ax.scatter(np.maximum(gs[xcol].to_numpy(float), LOG_FLOOR), np.maximum(gs[ycol].to_numpy(float), LOG_FLOOR),
-                           s=10 if r == 0 and label.startswith("trajectory") else 18, alpha=0.6,
+                ax.scatter(gs[xcol].to_numpy(float), gs[ycol].to_numpy(float),
+                           s=10 if label.startswith("trajectory") else 18, alpha=0.6,
                            color=colours[solver], edgecolors="none")
                 if solver not in used:
                     used.append(solver)
+            zero = int((np.isfinite(y) & (y == 0)).sum())
+            if zero:  # a log axis has no 0: say how many points it cannot show
+                ax.text(0.98, 0.02, f"{zero} with |Δq| = 0 not shown", ha="right", va="bottom",
+                        transform=ax.transAxes, fontsize=8, color="0.35")
     fig.suptitle("Singularity behaviour: joint step against manipulability", fontsize=12)
     _legend(fig, colours, sorted(used))
     return fig
