@@ -169,6 +169,13 @@ class Robot:
         lim.setflags(write=False)
         self.joint_limits = lim
         _check_finite(m, self.path)
+        b = int(m.site_bodyid[self.site_id])
+        site_body = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or f"#{b}"
+        while b != 0 and m.body_jntnum[b] == 0:
+            b = int(m.body_parentid[b])
+        if b == 0:  # its Jacobian would be zero everywhere: no target could ever be reached
+            raise ModelError(f"robot model {self.path}: no joint moves the end-effector site {ee_site!r} "
+                             f"(it is fixed to body {site_body!r})")
         vel = np.full(self.dof, DEFAULT_VELOCITY_LIMIT)
         vid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, "velocity_limits")
         if vid >= 0:
