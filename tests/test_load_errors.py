@@ -257,3 +257,14 @@ def test_user_mjcf_loads_and_its_task_rows_are_guessed(tmp_path, joints, rows):
     assert (r.name, r.dof, r.task_rows, r.position_only) == ("two_link", 2, rows, True)
     assert robots.load(str(tmp_path / "two_link.xml"), task_rows=(0, 1, 2)).task_rows == (0, 1, 2)
     np.testing.assert_allclose(r.kinematics().fk(np.zeros(2))[0], (1.5, 0, 0), atol=1e-15)
+
+
+def test_an_ee_site_that_no_joint_moves_is_refused(tmp_path):
+    """A URDF's base link, or an MJCF site on the world body, as ee_site raises ModelError (J would be 0)."""
+    p = write(tmp_path, "tiny.urdf", TINY_URDF)
+    assert load_error(ModelError, str(p), ee_site="base") == (
+        f"robot model {p}: no joint moves the end-effector site 'base' (it is fixed to body 'world')")
+    p = write(tmp_path, "arm.xml", "<mujoco>\n  <worldbody>\n    <site name='ee'/>\n    <body name='b'>\n"
+                                   "      <joint name='j'/>\n      <geom size='0.1'/>\n    </body>\n  </worldbody>\n</mujoco>\n")
+    assert load_error(ModelError, str(p)) == (
+        f"robot model {p}: no joint moves the end-effector site 'ee' (it is fixed to body 'world')")
