@@ -58,7 +58,7 @@ import solvers
 from robots.errors import InputError, RunError, UnknownNameError
 from robots.spatial import rotation_angle
 
-from . import report, suites
+from . import report, slowdown, suites
 from .report import FRAME_COLUMNS, HISTORY_COLUMNS, TRIAL_COLUMNS, csv_line
 
 DEFAULT_N = 200
@@ -291,6 +291,7 @@ class _Context:
         self.error = ""
         self.solver = None
         self.tick = _no_tick  # called before every solve: the parent's hard time limit counts from it
+        self.slowdown = slowdown.factors().get(solver_name, 1.0)  # test-only (harness/slowdown.py)
         try:
             self.solver = solvers.make(solver_name)
         except Exception as e:
@@ -317,6 +318,8 @@ def _timed_solve(ctx: _Context, target, q0, cfg: RunConfig, seed: int):
     except Exception as e:
         err = _one_line(e)
     t1 = time.perf_counter_ns()
+    if ctx.slowdown != 1.0:
+        t1 = slowdown.stretch(t0, t1, ctx.slowdown)
     gc.enable()
     return res, err, (t1 - t0) * 1e-9
 
@@ -678,6 +681,7 @@ def run(cfg: RunConfig, out, *, resume: bool = False, progress: bool = True) -> 
     """
     out = Path(out)
     load_plugins()
+    test_slowdown = slowdown.factors()  # validated here, in the parent, before anything is written
     combos, skipped = plan(cfg)
     if not combos:
         raise RunError("nothing to run: every solver was skipped on every robot ("
@@ -710,6 +714,8 @@ def run(cfg: RunConfig, out, *, resume: bool = False, progress: bool = True) -> 
                 "median of repeats, one warm-up repeat dropped")), "workers": [], "median_s": None},
             "columns": {"time": list(report.TIME_COLUMNS)},
         }
+        if test_slowdown:
+            meta["test_slowdown"] = test_slowdown
     report.write_json(meta_path, meta)
     journal = Journal(out)
     if resume:
