@@ -1,0 +1,128 @@
+"""Random restarts around any registered solver, as TRAC-IK and the Robotics Toolbox do."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from robots.errors import InputError, UnknownNameError
+
+from .base import REGISTRY, IKResult, Param, Solver, positive_int, positive_or_inf, register
+
+RESTARTS_COUNT = 100
+"""Default largest number of restarts after the first attempt (the Robotics Toolbox's slimit)."""
+ATTEMPT_ITERS = 60
+"""Default iteration cap of one attempt: lm converges within 40 iterations on 90% of the Panda's
+reachable targets from random starts when it converges at all, so a longer attempt mostly waits
+at a joint limit that a fresh start escapes."""
+
+
+def _count_ok(x) -> bool:
+    return isinstance(x, (int, np.integer)) and not isinstance(x, bool) and x >= 0
+
+
+@register
+class Restarts(Solver):
+    """Reruns an inner solver from fresh random configurations until it succeeds or a budget runs out.
+
+    Attempt 0 starts from q0; attempt k >= 1 from a configuration drawn uniformly within the
+    joint limits by ``numpy.random.default_rng(seed)``, so the same seed gives the same sequence.
+    Each attempt runs the inner solver with min(max_iters, ``attempt_iters``) iterations (per
+    attempt, as the Robotics Toolbox's ``ilimit``), a seed drawn from the same generator, and a deadline that is the
+    earlier of the caller's ``deadline_ns`` and the start plus ``time_budget``. The loop stops at
+    the first success, after ``count`` restarts, when the time is up, or when the inner solver
+    reports "unreachable" (a proof that no start helps, e.g. the analytic solver's).
+
+    The result: the successful attempt, or else the best one (smallest max(pos_err / tol_pos,
+    rot_err / tol_rot)); ``iterations`` is the total over all attempts; ``restarts`` the
+    attempts after the first; ``history`` every attempt's rows in order (each non-final
+    attempt without its last, step-less row, so it has iterations + 1 rows). Status: "converged",
+    "timeout" when the caller's deadline ended the search, else the best attempt's status (with
+    "timeout" read as "max_iters" when it was ``time_budget`` that cut it).
+
+    Parameters: ``inner`` (a registered solver's name other than "restarts"), ``inner_params``
+    (a dict of the inner solver's parameters, validated by it), ``count`` (restarts, >= 0),
+    ``attempt_iters`` (> 0), and
+    ``time_budget`` [s] (> 0, inf for none).
+    """
+
+    name = "restarts"
+    description = "reruns an inner solver (default lm) from seeded random starts until it succeeds"
+    family = "wrapper"
+    PARAMS = {
+        "inner": Param("lm", lambda x: isinstance(x, str), "the name of a registered solver other than 'restarts'",
+                       "the solver to restart"),
+        "inner_params": Param(None, lambda x: x is None or isinstance(x, dict), "None or a dict of the inner "
+                              "solver's parameters", "parameters passed to the inner solver"),
+        "count": Param(RESTARTS_COUNT, _count_ok, "an integer >= 0", "largest number of restarts after the first attempt"),
+        "attempt_iters": Param(ATTEMPT_ITERS, positive_int, "an integer > 0",
+                               "iteration cap of one attempt (at most max_iters)"),
+        "time_budget": Param(math.inf, positive_or_inf, "> 0 [s] (inf for none)", "wall-time budget of the whole search [s]"),
+    }
+
+    def validate(self):
+        if self.inner == self.name:
+            raise InputError(f"solver {self.name!r}: inner={self.inner!r} is invalid; valid: "
+                             f"{self.PARAMS['inner'].valid}")
+        if self.inner not in REGISTRY:
+            raise UnknownNameError("inner solver", self.inner, [n for n in REGISTRY if n != self.name])
+        self._inner = REGISTRY[self.inner](**(self.inner_params or {}))
+
+    @property
+    def inner_solver(self) -> Solver:
+        """The configured inner solver."""
+        return self._inner
+
+    def supports(self, kin):
+        return self._inner.supports(kin)
+
+    def solve(self, kin, target, q0, tol_pos=1e-4, tol_rot=1e-3, max_iters=200, *, seed=None, record=True,
+              deadline_ns=None):
+        rng = np.random.default_rng(seed)
+        lo, hi = kin.joint_limits[:, 0], kin.joint_limits[:, 1]
+        start = time.perf_counter_ns()
+        budget_end = start + int(self.time_budget * 1e9) if math.isfinite(self.time_budget) else None
+        if budget_end is None:
+            dl = deadline_ns
+        else:
+            dl = budget_end if deadline_ns is None else min(deadline_ns, budget_end)
+        inner = self._inner
+        per_attempt = min(max_iters, self.attempt_iters)
+        best, best_score = None, math.inf
+        total, hists, attempts = 0, [], 0
+        caller_timeout = False
+        qk = np.array(q0, dtype=float)
+        while True:
+            sub_seed = int(rng.integers(0, 2**63 - 1))
+            res = inner.solve(kin, target, qk, tol_pos, tol_rot, per_attempt, seed=sub_seed, record=record,
+                              deadline_ns=dl)
+            attempts += 1
+            total += res.iterations
+            if record and res.history is not None:
+                hists.append(res.history)
+            score = max(res.pos_err / tol_pos, res.rot_err / tol_rot)
+            if res.success or best is None or score < best_score:
+                best, best_score = res, score
+            if res.success or res.status == "unreachable":
+                break
+            now = time.perf_counter_ns()
+            if deadline_ns is not None and now > deadline_ns:
+                caller_timeout = True
+                break
+            if attempts > self.count or (budget_end is not None and now > budget_end):
+                break
+            qk = rng.uniform(lo, hi)
+        if best.success:
+            status, message = "converged", best.message
+        elif caller_timeout:
+            status, message = "timeout", "per-solve time budget exceeded"
+        else:
+            status = "max_iters" if best.status == "timeout" else best.status
+            message = f"no success in {attempts} attempt(s); best: {best.status}"
+        hist = None
+        if record and hists:
+            hist = np.concatenate([h[:-1] for h in hists[:-1]] + [hists[-1]])
+        return IKResult(q=best.q.copy(), success=best.success, iterations=total, pos_err=best.pos_err,
+                        rot_err=best.rot_err, status=status, history=hist, restarts=attempts - 1, message=message)
