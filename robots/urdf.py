@@ -17,7 +17,9 @@ Mapping, link by link (see :class:`robots.chain.Link`):
   written as the joint at the anchor, then a fixed joint back by -anchor;
 - a body without joints becomes a ``fixed`` joint;
 - the end-effector site becomes the link ``ee`` on a fixed joint ``ee_joint``;
-- each body's mass and inertia go on the link whose frame is the body's frame.
+- each body's mass and inertia go on the link whose frame is the body's frame; the other
+  links of a body with several joints get a negligible 1e-9 kg (MuJoCo refuses massless
+  moving bodies).
 
 A joint with a nonzero reference (MuJoCo's ``ref``: it turns by q - qpos0) has no URDF
 counterpart and is refused with :class:`~robots.errors.ModelError`.
@@ -44,6 +46,8 @@ from .spatial import quat_to_matrix
 EE_LINK = "ee"
 EE_JOINT = "ee_joint"
 BASE_LINK = "base"
+TINY_MASS = 1e-9  # [kg], for the extra links of a body with several joints
+TINY_INERTIA = 1e-12  # [kg m^2]
 
 
 def _f(x: float) -> str:
@@ -183,6 +187,17 @@ def to_urdf(robot) -> str:
             lines.append(f'      <mass value="{_f(model.body_mass[body])}"/>')
             lines.append(f'      <inertia ixx="{_f(I[0])}" ixy="0.0" ixz="0.0" iyy="{_f(I[1])}" iyz="0.0" '
                          f'izz="{_f(I[2])}"/>')
+            lines.append("    </inertial>")
+            lines.append("  </link>")
+        elif link.joint != FIXED:
+            # A moving link that is not a body's last (a body with several joints): MuJoCo refuses
+            # massless moving bodies, so it gets a negligible mass; the kinematics do not see it.
+            lines.append(f'  <link name="{body_link}">')
+            lines.append("    <inertial>")
+            lines.append(f"      {_origin(np.zeros(3))}")
+            lines.append(f'      <mass value="{_f(TINY_MASS)}"/>')
+            lines.append(f'      <inertia ixx="{_f(TINY_INERTIA)}" ixy="0.0" ixz="0.0" iyy="{_f(TINY_INERTIA)}" '
+                         f'iyz="0.0" izz="{_f(TINY_INERTIA)}"/>')
             lines.append("    </inertial>")
             lines.append("  </link>")
         else:

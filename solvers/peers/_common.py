@@ -25,12 +25,16 @@ from ..base import IKResult, Solver
 PEERS_HINT = "pip install 'ikbench[peers]'"
 
 
-def import_peer(module: str, hint: str = PEERS_HINT):
-    """Import a peer library, or raise PeerUnavailableError carrying the pip command."""
+def import_peer(module: str, hint: str = PEERS_HINT, solver: str = ""):
+    """Import a peer library, or raise PeerUnavailableError carrying the pip command.
+
+    The message reads "solver 'ikpy' needs ikpy, which is not installed; pip install 'ikbench[peers]'".
+    """
     try:
         return importlib.import_module(module)
-    except ImportError as e:
-        raise PeerUnavailableError(f"{module} is not installed ({e}); {hint}") from None
+    except ImportError:
+        who = f"solver {solver!r}" if solver else "this solver"
+        raise PeerUnavailableError(f"{who} needs {module}, which is not installed; {hint}") from None
 
 
 def peer_available(modules: tuple[str, ...], hint: str = PEERS_HINT) -> tuple[bool, str]:
@@ -70,7 +74,7 @@ class PeerSolver(Solver):
         m = self._models.get(robot)
         if m is None:
             for module in self.MODULES:
-                import_peer(module, self.HINT)
+                import_peer(module, self.HINT, self.name)
             m = self._build(robot)
             self._models[robot] = m
         return m

@@ -22,6 +22,14 @@ Settings and why:
   return q outside them (the harness reports the violation). ``limits="nullspace"`` passes
   lowerLimits, upperLimits, jointRanges and restPoses (the start q0), pybullet's only way to
   take limits into account: null-space motion away from them, not a hard constraint.
+- ``joint_damping`` (pybullet's ``jointDamping``, the same value for every joint): left
+  out, pybullet damps its DLS step so heavily that 200 iterations reach the tolerance on
+  only a third of random reachable targets. A sweep on 200 random reachable solves each of
+  panda and ur5e (random start, seed 0, tolerance 1e-4 m / 1e-3 rad, one call of 200
+  iterations) converged on: built-in 66 / 66; 0.1 134 / 133; 0.03 159 / 154; 0.01
+  173 / 163; 3e-3 176 / 164; 1e-3 174 / 172 (panda / ur5e). 1e-3, the best of the sweep,
+  is the default, as for mink's damping: a benchmark should show a peer at its best
+  setting. ``joint_damping=None`` gives pybullet's built-in damping.
 - ``solver``: "dls" (pybullet's default, damped least squares) or "sdls" (selectively damped).
 """
 
@@ -45,7 +53,7 @@ class _Body:
     def __init__(self, robot):
         from robots.urdf import EE_LINK, urdf_path
 
-        p = import_peer("pybullet", PyBulletIK.HINT)
+        p = import_peer("pybullet", PyBulletIK.HINT, PyBulletIK.name)
         self.p = p
         self.client = p.connect(p.DIRECT)
         weakref.finalize(self, _disconnect, p, self.client)
@@ -97,6 +105,8 @@ class PyBulletIK(PeerSolver):
         "calls": Param(1, positive_int, "a positive int", "calls from the previous answer, up to this budget"),
         "limits": Param("ignore", one_of("ignore", "nullspace"), "ignore or nullspace",
                         "pass the joint limits as null-space limits or not"),
+        "joint_damping": Param(1e-3, lambda x: x is None or positive(x), "> 0 or None",
+                               "pybullet's jointDamping for every joint; None: pybullet's built-in damping"),
         "solver": Param("dls", one_of(*IK_SOLVERS), " or ".join(IK_SOLVERS), "pybullet's IK solver"),
     }
 
@@ -105,15 +115,14 @@ class PyBulletIK(PeerSolver):
 
     def solve(self, kin, target, q0, tol_pos=1e-4, tol_rot=1e-3, max_iters=200, *, seed=None, record=True,
               deadline_ns=None):
-        try:
-            body = self.model_for(kin)
-        except ImportError as e:  # pragma: no cover - the import is checked by model_for
-            return error_result(kin, target, q0, e)
+        body = self.model_for(kin)
         p = body.p
         q = np.array(q0, dtype=float)
         per_call = self.max_num_iterations or max(1, math.ceil(max_iters / self.calls))
         kwargs = dict(maxNumIterations=int(per_call), residualThreshold=float(self.residual_threshold),
                       solver=IK_SOLVERS[self.solver], physicsClientId=body.client)
+        if self.joint_damping is not None:
+            kwargs["jointDamping"] = [float(self.joint_damping)] * kin.dof
         if not kin.position_only:
             w, x, y, z = target.quat
             kwargs["targetOrientation"] = (float(x), float(y), float(z), float(w))

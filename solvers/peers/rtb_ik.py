@@ -18,7 +18,11 @@ Settings and why:
   (``slimit=1``): the first from q0, the next ones from q uniform within the joint limits
   drawn from ``numpy.random.default_rng(seed)``. ``slimit=None`` fits the searches into the
   solve's ``max_iters`` (max_iters // ilimit of them, at least one), so rtb-lm gets the same
-  iteration budget as every other solver. On failure the q with the smallest E is returned, one within the limits if any.
+  iteration budget as every other solver.
+- When a search fails, ik_LM returns neither its last iterate nor its best one but the next
+  random restart point, drawn from its unseeded generator (it counts ilimit + 1 iterations
+  and 2 searches for it). So when every search fails the adapter returns the start q0: a
+  failed solve is then deterministic, and its errors are those of the start.
 """
 
 from __future__ import annotations
@@ -81,7 +85,8 @@ class RtbLM(PeerSolver):
         rng = np.random.default_rng(seed)
         q_ets = np.array(np.clip(np.asarray(q0, dtype=float), lo, hi)[m.perm])
         lo_ets, hi_ets = lo[m.perm], hi[m.perm]
-        best_q, best_key = q_ets, (True, np.inf)  # (outside the limits, E): a q within them is preferred
+        q_start = q_ets
+        best_q = None
         total, done, stopped = 0, 0, "max_iters"
         for s in range(searches):
             if s > 0:
@@ -93,13 +98,11 @@ class RtbLM(PeerSolver):
                               k=1.0, method="chan")
             done += 1
             total += int(sol.iterations)
-            q_sol = np.asarray(sol.q, dtype=float)
-            if np.all(np.isfinite(q_sol)):
-                key = (bool(np.any(q_sol < lo_ets) or np.any(q_sol > hi_ets)), float(sol.residual))
-                if sol.success or key < best_key:
-                    best_q, best_key = q_sol, key
             if sol.success:
+                best_q = np.asarray(sol.q, dtype=float)
                 break
+        if best_q is None or not np.all(np.isfinite(best_q)):
+            best_q = q_start  # rtb returns a fresh random q, not its last iterate, when a search fails
         q = np.empty(kin.dof)
         q[m.perm] = best_q
         return result(kin, target, q, tol_pos, tol_rot, total, stopped=stopped, restarts=done - 1)
