@@ -264,7 +264,9 @@ def load(name_or_path: str | os.PathLike, ee_site: str = "ee", task_rows=None) -
 
     Raises:
         UnknownNameError: the name is not a built-in robot, or the site does not exist.
-        ModelError: the file is missing or MuJoCo cannot compile it.
+        ModelError: the file is missing, is not UTF-8, or MuJoCo cannot compile it; it has ball or free
+            joints or none; no joint moves the site; a kinematic constant, the home keyframe or the
+            ``velocity_limits`` numeric is not finite (or the latter not positive, or of the wrong size).
     """
     text = os.fspath(name_or_path)
     if isinstance(text, str) and text in BUILTIN:  # also Path("panda"), which is no file name either
