@@ -10,7 +10,7 @@ loads an interpreted copy on demand, which is how the fallback is tested in-proc
 Packed model (from :class:`robots.Chain`, see :func:`solvers.fast.pack_chain`):
 
 * ``MI`` int64: ``[L, dof, type_0, qindex_0, ..., type_{L-1}, qindex_{L-1}]`` with type 0 fixed,
-  1 hinge, 2 slide.
+  1 hinge, 2 slide, 3 hinge about the link's own z axis through its origin (a shortcut).
 * ``MF`` float64: per link ``LINK`` = 19 values (pos 3, R 9 row-major, axis 3, anchor 3, q0), then
   the site's pos (3) and R (9), the limits lo (dof) and hi (dof), the 6 task-row weights, and a
   position-only flag.
@@ -60,7 +60,7 @@ else:
         return buf[0] * 1000000000 + buf[1]
 
 LINK = 19  # floats per link in MF
-FIXED, HINGE, SLIDE = 0, 1, 2
+FIXED, HINGE, SLIDE, HINGE_Z = 0, 1, 2, 3  # HINGE_Z: a hinge about the link's z axis through its origin
 # status codes, indices into solvers.STATUSES
 ST_CONVERGED, ST_MAX_ITERS, ST_SINGULAR, ST_UNREACHABLE, ST_ERROR, ST_TIMEOUT = 0, 1, 2, 3, 4, 5
 # cfg: per-solve settings, one float array
@@ -76,24 +76,29 @@ M2 = 4294944443.0
 @jit()
 def fk_jac(MF, MI, q, p, R, J, want_jac, tmp):
     """End-effector position p (3,) [m], rotation R (3, 3) and, if want_jac, the geometric Jacobian J
-    (6, dof) at q, written in place. tmp: scratch (2 * dof * 3 + 18,).
+    (6, dof) at q, written in place. tmp: scratch (6 * dof + 9,).
 
     Frames follow robots.Chain exactly: P += R pos, R = R R_link, then a hinge rotates by
     t = q - q0 about its axis through its anchor (R <- R (cos t I + sin t [a]x + (1 - cos t) a a^T),
     P <- P + R_old an - R_new an), a slide moves P by t R a. Jacobian columns: hinge a x (p - o), a;
-    slide a, 0 (world-frame axis a and anchor o).
+    slide a, 0 (world-frame axis a and anchor o). A hinge about its frame's z axis through its origin
+    (every joint of the built-in arms) takes a shortcut: two columns of R turn by t, P stays.
+    The frame is kept in scalars, so the compiler holds it in registers.
     """
     L = MI[0]
     dof = MI[1]
-    ax_w = tmp[0: 3 * dof]
-    an_w = tmp[3 * dof: 6 * dof]
-    T = tmp[6 * dof: 6 * dof + 9]
     P0 = 0.0
     P1 = 0.0
     P2 = 0.0
-    R[0, 0] = 1.0; R[0, 1] = 0.0; R[0, 2] = 0.0  # noqa: E702
-    R[1, 0] = 0.0; R[1, 1] = 1.0; R[1, 2] = 0.0  # noqa: E702
-    R[2, 0] = 0.0; R[2, 1] = 0.0; R[2, 2] = 1.0  # noqa: E702
+    R00 = 1.0
+    R01 = 0.0
+    R02 = 0.0
+    R10 = 0.0
+    R11 = 1.0
+    R12 = 0.0
+    R20 = 0.0
+    R21 = 0.0
+    R22 = 1.0
     for l in range(L):
         b = LINK * l
         kind = MI[2 + 2 * l]
@@ -101,79 +106,146 @@ def fk_jac(MF, MI, q, p, R, J, want_jac, tmp):
         x = MF[b]
         y = MF[b + 1]
         z = MF[b + 2]
-        P0 += R[0, 0] * x + R[0, 1] * y + R[0, 2] * z
-        P1 += R[1, 0] * x + R[1, 1] * y + R[1, 2] * z
-        P2 += R[2, 0] * x + R[2, 1] * y + R[2, 2] * z
-        # R <- R @ R_link
-        for i in range(3):
-            for j in range(3):
-                T[3 * i + j] = R[i, 0] * MF[b + 3 + j] + R[i, 1] * MF[b + 6 + j] + R[i, 2] * MF[b + 9 + j]
-        for i in range(3):
-            for j in range(3):
-                R[i, j] = T[3 * i + j]
+        P0 += R00 * x + R01 * y + R02 * z
+        P1 += R10 * x + R11 * y + R12 * z
+        P2 += R20 * x + R21 * y + R22 * z
+        m00 = MF[b + 3]
+        m01 = MF[b + 4]
+        m02 = MF[b + 5]
+        m10 = MF[b + 6]
+        m11 = MF[b + 7]
+        m12 = MF[b + 8]
+        m20 = MF[b + 9]
+        m21 = MF[b + 10]
+        m22 = MF[b + 11]
+        t00 = R00 * m00 + R01 * m10 + R02 * m20
+        t01 = R00 * m01 + R01 * m11 + R02 * m21
+        t02 = R00 * m02 + R01 * m12 + R02 * m22
+        t10 = R10 * m00 + R11 * m10 + R12 * m20
+        t11 = R10 * m01 + R11 * m11 + R12 * m21
+        t12 = R10 * m02 + R11 * m12 + R12 * m22
+        t20 = R20 * m00 + R21 * m10 + R22 * m20
+        t21 = R20 * m01 + R21 * m11 + R22 * m21
+        t22 = R20 * m02 + R21 * m12 + R22 * m22
+        R00 = t00
+        R01 = t01
+        R02 = t02
+        R10 = t10
+        R11 = t11
+        R12 = t12
+        R20 = t20
+        R21 = t21
+        R22 = t22
         if kind == FIXED:
             continue
-        a0 = MF[b + 12]
-        a1 = MF[b + 13]
-        a2 = MF[b + 14]
-        n0 = MF[b + 15]
-        n1 = MF[b + 16]
-        n2 = MF[b + 17]
         t = q[qi] - MF[b + 18]
-        # world anchor
-        o0 = P0 + R[0, 0] * n0 + R[0, 1] * n1 + R[0, 2] * n2
-        o1 = P1 + R[1, 0] * n0 + R[1, 1] * n1 + R[1, 2] * n2
-        o2 = P2 + R[2, 0] * n0 + R[2, 1] * n1 + R[2, 2] * n2
-        if kind == HINGE:
+        if kind == HINGE_Z:
             s = math.sin(t)
             c = math.cos(t)
-            v = 1.0 - c
-            # Rodrigues' rotation in the link frame
-            r00 = c + v * a0 * a0
-            r01 = v * a0 * a1 - s * a2
-            r02 = v * a0 * a2 + s * a1
-            r10 = v * a1 * a0 + s * a2
-            r11 = c + v * a1 * a1
-            r12 = v * a1 * a2 - s * a0
-            r20 = v * a2 * a0 - s * a1
-            r21 = v * a2 * a1 + s * a0
-            r22 = c + v * a2 * a2
-            for i in range(3):
-                x = R[i, 0]
-                y = R[i, 1]
-                z = R[i, 2]
-                R[i, 0] = x * r00 + y * r10 + z * r20
-                R[i, 1] = x * r01 + y * r11 + z * r21
-                R[i, 2] = x * r02 + y * r12 + z * r22
-            P0 = o0 - (R[0, 0] * n0 + R[0, 1] * n1 + R[0, 2] * n2)
-            P1 = o1 - (R[1, 0] * n0 + R[1, 1] * n1 + R[1, 2] * n2)
-            P2 = o2 - (R[2, 0] * n0 + R[2, 1] * n1 + R[2, 2] * n2)
-        w0 = R[0, 0] * a0 + R[0, 1] * a1 + R[0, 2] * a2
-        w1 = R[1, 0] * a0 + R[1, 1] * a1 + R[1, 2] * a2
-        w2 = R[2, 0] * a0 + R[2, 1] * a1 + R[2, 2] * a2
-        if kind == SLIDE:
-            P0 += w0 * t
-            P1 += w1 * t
-            P2 += w2 * t
-        ax_w[3 * qi] = w0
-        ax_w[3 * qi + 1] = w1
-        ax_w[3 * qi + 2] = w2
-        an_w[3 * qi] = o0
-        an_w[3 * qi + 1] = o1
-        an_w[3 * qi + 2] = o2
+            x = R00
+            y = R01
+            R00 = x * c + y * s
+            R01 = y * c - x * s
+            x = R10
+            y = R11
+            R10 = x * c + y * s
+            R11 = y * c - x * s
+            x = R20
+            y = R21
+            R20 = x * c + y * s
+            R21 = y * c - x * s
+            w0 = R02
+            w1 = R12
+            w2 = R22
+            o0 = P0
+            o1 = P1
+            o2 = P2
+        else:
+            a0 = MF[b + 12]
+            a1 = MF[b + 13]
+            a2 = MF[b + 14]
+            n0 = MF[b + 15]
+            n1 = MF[b + 16]
+            n2 = MF[b + 17]
+            o0 = P0 + R00 * n0 + R01 * n1 + R02 * n2
+            o1 = P1 + R10 * n0 + R11 * n1 + R12 * n2
+            o2 = P2 + R20 * n0 + R21 * n1 + R22 * n2
+            if kind == HINGE:
+                s = math.sin(t)
+                c = math.cos(t)
+                v = 1.0 - c
+                # Rodrigues' rotation in the link frame
+                r00 = c + v * a0 * a0
+                r01 = v * a0 * a1 - s * a2
+                r02 = v * a0 * a2 + s * a1
+                r10 = v * a1 * a0 + s * a2
+                r11 = c + v * a1 * a1
+                r12 = v * a1 * a2 - s * a0
+                r20 = v * a2 * a0 - s * a1
+                r21 = v * a2 * a1 + s * a0
+                r22 = c + v * a2 * a2
+                x = R00
+                y = R01
+                z = R02
+                R00 = x * r00 + y * r10 + z * r20
+                R01 = x * r01 + y * r11 + z * r21
+                R02 = x * r02 + y * r12 + z * r22
+                x = R10
+                y = R11
+                z = R12
+                R10 = x * r00 + y * r10 + z * r20
+                R11 = x * r01 + y * r11 + z * r21
+                R12 = x * r02 + y * r12 + z * r22
+                x = R20
+                y = R21
+                z = R22
+                R20 = x * r00 + y * r10 + z * r20
+                R21 = x * r01 + y * r11 + z * r21
+                R22 = x * r02 + y * r12 + z * r22
+                P0 = o0 - (R00 * n0 + R01 * n1 + R02 * n2)
+                P1 = o1 - (R10 * n0 + R11 * n1 + R12 * n2)
+                P2 = o2 - (R20 * n0 + R21 * n1 + R22 * n2)
+            w0 = R00 * a0 + R01 * a1 + R02 * a2
+            w1 = R10 * a0 + R11 * a1 + R12 * a2
+            w2 = R20 * a0 + R21 * a1 + R22 * a2
+            if kind == SLIDE:
+                P0 += w0 * t
+                P1 += w1 * t
+                P2 += w2 * t
+        tmp[6 * qi] = w0
+        tmp[6 * qi + 1] = w1
+        tmp[6 * qi + 2] = w2
+        tmp[6 * qi + 3] = o0
+        tmp[6 * qi + 4] = o1
+        tmp[6 * qi + 5] = o2
     s0 = LINK * L
     x = MF[s0]
     y = MF[s0 + 1]
     z = MF[s0 + 2]
-    p[0] = P0 + R[0, 0] * x + R[0, 1] * y + R[0, 2] * z
-    p[1] = P1 + R[1, 0] * x + R[1, 1] * y + R[1, 2] * z
-    p[2] = P2 + R[2, 0] * x + R[2, 1] * y + R[2, 2] * z
-    for i in range(3):
-        for j in range(3):
-            T[3 * i + j] = R[i, 0] * MF[s0 + 3 + j] + R[i, 1] * MF[s0 + 6 + j] + R[i, 2] * MF[s0 + 9 + j]
-    for i in range(3):
-        for j in range(3):
-            R[i, j] = T[3 * i + j]
+    p0 = P0 + R00 * x + R01 * y + R02 * z
+    p1 = P1 + R10 * x + R11 * y + R12 * z
+    p2 = P2 + R20 * x + R21 * y + R22 * z
+    p[0] = p0
+    p[1] = p1
+    p[2] = p2
+    m00 = MF[s0 + 3]
+    m01 = MF[s0 + 4]
+    m02 = MF[s0 + 5]
+    m10 = MF[s0 + 6]
+    m11 = MF[s0 + 7]
+    m12 = MF[s0 + 8]
+    m20 = MF[s0 + 9]
+    m21 = MF[s0 + 10]
+    m22 = MF[s0 + 11]
+    R[0, 0] = R00 * m00 + R01 * m10 + R02 * m20
+    R[0, 1] = R00 * m01 + R01 * m11 + R02 * m21
+    R[0, 2] = R00 * m02 + R01 * m12 + R02 * m22
+    R[1, 0] = R10 * m00 + R11 * m10 + R12 * m20
+    R[1, 1] = R10 * m01 + R11 * m11 + R12 * m21
+    R[1, 2] = R10 * m02 + R11 * m12 + R12 * m22
+    R[2, 0] = R20 * m00 + R21 * m10 + R22 * m20
+    R[2, 1] = R20 * m01 + R21 * m11 + R22 * m21
+    R[2, 2] = R20 * m02 + R21 * m12 + R22 * m22
     if not want_jac:
         return
     for l in range(L):
@@ -181,26 +253,26 @@ def fk_jac(MF, MI, q, p, R, J, want_jac, tmp):
         if kind == FIXED:
             continue
         qi = MI[3 + 2 * l]
-        w0 = ax_w[3 * qi]
-        w1 = ax_w[3 * qi + 1]
-        w2 = ax_w[3 * qi + 2]
-        if kind == HINGE:
-            d0 = p[0] - an_w[3 * qi]
-            d1 = p[1] - an_w[3 * qi + 1]
-            d2 = p[2] - an_w[3 * qi + 2]
-            J[0, qi] = w1 * d2 - w2 * d1
-            J[1, qi] = w2 * d0 - w0 * d2
-            J[2, qi] = w0 * d1 - w1 * d0
-            J[3, qi] = w0
-            J[4, qi] = w1
-            J[5, qi] = w2
-        else:
+        w0 = tmp[6 * qi]
+        w1 = tmp[6 * qi + 1]
+        w2 = tmp[6 * qi + 2]
+        if kind == SLIDE:
             J[0, qi] = w0
             J[1, qi] = w1
             J[2, qi] = w2
             J[3, qi] = 0.0
             J[4, qi] = 0.0
             J[5, qi] = 0.0
+        else:
+            d0 = p0 - tmp[6 * qi + 3]
+            d1 = p1 - tmp[6 * qi + 4]
+            d2 = p2 - tmp[6 * qi + 5]
+            J[0, qi] = w1 * d2 - w2 * d1
+            J[1, qi] = w2 * d0 - w0 * d2
+            J[2, qi] = w0 * d1 - w1 * d0
+            J[3, qi] = w0
+            J[4, qi] = w1
+            J[5, qi] = w2
 
 
 @jit()
@@ -276,62 +348,77 @@ def pose_error(pt, Rt, p, R, e, position_only):
 
 
 @jit()
-def lm_step(J, e, w, dof, damp, A, g, dq, q, lo, hi, free):
-    """Damped normal-equation step on the free joints, by Cholesky in place in A:
-    (J_F^T W J_F + damp I) dq_F = J_F^T W e, dq = 0 off F.
+def _factor_solve(A, g, dq, dof):
+    """Solve A dq = g for symmetric positive definite A (dof x dof, lower triangle used, overwritten by its
+    Cholesky factor). Returns False when A is not positive definite."""
+    for j in range(dof):
+        s = A[j, j]
+        for k in range(j):
+            s -= A[j, k] * A[j, k]
+        if not s > 0.0:
+            return False
+        d = math.sqrt(s)
+        A[j, j] = d
+        inv = 1.0 / d
+        for i in range(j + 1, dof):
+            s = A[i, j]
+            for k in range(j):
+                s -= A[i, k] * A[j, k]
+            A[i, j] = s * inv
+    for i in range(dof):  # L y = g
+        s = g[i]
+        for k in range(i):
+            s -= A[i, k] * dq[k]
+        dq[i] = s / A[i, i]
+    for i in range(dof - 1, -1, -1):  # L^T dq = y
+        s = dq[i]
+        for k in range(i + 1, dof):
+            s -= A[k, i] * dq[k]
+        dq[i] = s / A[i, i]
+    return True
 
-    F starts as every joint; a joint that sits on a limit (within 1e-12) and whose step would push it
-    further out is taken out of F and the step solved again, so the other joints move along the limit
-    instead of the clamp eating the step. Returns False when the factorisation fails (A not positive
-    definite, which needs damp <= 0 at a singularity).
+
+@jit()
+def lm_step(J, e, dof, damp, A, A0, g, dq, q, lo, hi, free):
+    """Damped normal-equation step on the free joints F:
+    (J_F^T J_F + damp I) dq_F = J_F^T e, dq = 0 off F (J and e already weighted by the task rows).
+
+    Joint limits by an active set: F starts without the joints that sit on a limit (within 1e-12) with
+    the gradient J^T e pushing them outward; a joint whose solved step still pushes it out of a limit it
+    sits on leaves F and the step is solved again. The other joints then move along the limit instead of
+    the clamp eating the step. Returns False when the factorisation fails (A not positive definite,
+    which needs damp <= 0 at a singularity). A0 keeps the full system for the re-solves.
     """
+    nblocked = 0
     for i in range(dof):
-        free[i] = 1.0
-    for _ in range(dof):
+        s = 0.0
+        for k in range(6):
+            s += J[k, i] * e[k]
+        g[i] = s
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(6):
+                s += J[k, i] * J[k, j]
+            A0[i, j] = s
+        A0[i, i] += damp
+        if (g[i] < 0.0 and q[i] <= lo[i] + 1e-12) or (g[i] > 0.0 and q[i] >= hi[i] - 1e-12):
+            free[i] = 0.0
+            nblocked += 1
+        else:
+            free[i] = 1.0
+    for _ in range(dof + 1):
+        # the system with the held joints as identity rows and a zero right-hand side
         for i in range(dof):
             if free[i] == 0.0:
-                g[i] = 0.0
                 for j in range(i):
                     A[i, j] = 0.0
                 A[i, i] = 1.0
-                continue
-            s = 0.0
-            for k in range(6):
-                s += w[k] * J[k, i] * e[k]
-            g[i] = s
-            for j in range(i + 1):
-                if free[j] == 0.0:
-                    A[i, j] = 0.0
-                    continue
-                s = 0.0
-                for k in range(6):
-                    s += w[k] * J[k, i] * J[k, j]
-                A[i, j] = s
-            A[i, i] += damp
-        # Cholesky A = L L^T in the lower triangle
-        for j in range(dof):
-            s = A[j, j]
-            for k in range(j):
-                s -= A[j, k] * A[j, k]
-            if not s > 0.0:
-                return False
-            d = math.sqrt(s)
-            A[j, j] = d
-            for i in range(j + 1, dof):
-                s = A[i, j]
-                for k in range(j):
-                    s -= A[i, k] * A[j, k]
-                A[i, j] = s / d
-        for i in range(dof):  # L y = g
-            s = g[i]
-            for k in range(i):
-                s -= A[i, k] * dq[k]
-            dq[i] = s / A[i, i]
-        for i in range(dof - 1, -1, -1):  # L^T dq = y
-            s = dq[i]
-            for k in range(i + 1, dof):
-                s -= A[k, i] * dq[k]
-            dq[i] = s / A[i, i]
+                g[i] = 0.0
+            else:
+                for j in range(i + 1):
+                    A[i, j] = A0[i, j] if free[j] != 0.0 else 0.0
+        if not _factor_solve(A, g, dq, dof):
+            return False
         blocked = False
         for i in range(dof):
             if free[i] != 0.0 and ((dq[i] < 0.0 and q[i] <= lo[i] + 1e-12) or (dq[i] > 0.0 and q[i] >= hi[i] - 1e-12)):
@@ -409,6 +496,7 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
     hi = MF[so + dof: so + 2 * dof]
     w = MF[so + 2 * dof: so + 2 * dof + 6]
     position_only = MF[so + 2 * dof + 6] != 0.0
+    full = w[0] == 1.0 and w[1] == 1.0 and w[2] == 1.0 and w[3] == 1.0 and w[4] == 1.0 and w[5] == 1.0
     tol_pos = cfg[C_TOL_POS]
     tol_rot = cfg[C_TOL_ROT]
     max_iters = int(cfg[C_MAX_ITERS])
@@ -420,7 +508,7 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
     stall_n = int(cfg[C_STALL])
     deadline = cfg[C_DEADLINE]
     record = hist.shape[0] > 0
-    # carve the work buffer: q, dq, best_q, g, p, e, R, J, A, tmp, free
+    # carve the work buffer: q, dq, best_q, g, p, e, R, J, A, tmp, free, A0
     q = work[0: dof]
     dq = work[dof: 2 * dof]
     best_q = work[2 * dof: 3 * dof]
@@ -437,6 +525,8 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
     tmp = work[o: o + 6 * dof + 9]
     o += 6 * dof + 9
     free = work[o: o + dof]
+    o += dof
+    A0 = work[o: o + dof * dof].reshape((dof, dof))
     for i in range(dof):
         if not (abs(q0[i]) < math.inf):
             info[I_STATUS] = -1  # bad input: the caller raises
@@ -498,7 +588,13 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
             search_best = math.inf
             since_better = 0
             continue  # a restart costs an evaluation, not an iteration
-        if not lm_step(J, e, w, dof, lam * E + wbar, A, g, dq, q, lo, hi, free):
+        if not full:  # weight the task rows: W J, W e (W is 0 or 1 per row)
+            for r in range(6):
+                if w[r] == 0.0:
+                    e[r] = 0.0
+                    for i in range(dof):
+                        J[r, i] = 0.0
+        if not lm_step(J, e, dof, lam * E + wbar, A, A0, g, dq, q, lo, hi, free):
             status = ST_SINGULAR
             break
         n = 0.0
@@ -530,7 +626,7 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
 
 @jit()
 def work_size(dof):
-    return 4 * dof + 9 + 9 + 6 * dof + dof * dof + 6 * dof + 9 + dof
+    return 4 * dof + 9 + 9 + 6 * dof + dof * dof + 6 * dof + 9 + dof + dof * dof
 
 
 @jit()

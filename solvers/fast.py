@@ -71,15 +71,24 @@ class Packed:
     dof: int
 
 
-def pack_chain(chain, joint_limits, task_rows, position_only: bool) -> Packed:
-    """Flatten a :class:`robots.Chain`, the joint limits (dof, 2) and the task rows into kernel arrays."""
+def pack_chain(chain, joint_limits, task_rows, position_only: bool, shortcuts: bool = True) -> Packed:
+    """Flatten a :class:`robots.Chain`, the joint limits (dof, 2) and the task rows into kernel arrays.
+
+    With ``shortcuts``, a hinge whose axis is exactly (0, 0, 1) and whose anchor is the link origin is
+    marked HINGE_Z, which the FK evaluates with fewer operations; without, every hinge takes the general
+    Rodrigues path (the tests run both against the numpy Chain).
+    """
     L = len(chain.links)
     dof = chain.dof
     MI = np.zeros(2 + 2 * L, dtype=np.int64)
     MI[0], MI[1] = L, dof
     MF = np.zeros(_lmkernel.LINK * L + 12 + 2 * dof + 7)
     for l, link in enumerate(chain.links):
-        MI[2 + 2 * l] = _KIND[link.joint]
+        kind = _KIND[link.joint]
+        if (shortcuts and kind == _lmkernel.HINGE and np.array_equal(link.axis, (0.0, 0.0, 1.0))
+                and not np.any(link.anchor)):
+            kind = _lmkernel.HINGE_Z
+        MI[2 + 2 * l] = kind
         MI[3 + 2 * l] = link.qindex
         b = _lmkernel.LINK * l
         MF[b:b + 3] = link.pos
@@ -116,9 +125,13 @@ def packed_for(kin) -> Packed:
     return pk
 
 
-def chain_fk_jacobian(kin, Q, backend: str = "auto"):
-    """Compiled FK and Jacobian at the rows of Q (B, dof): (P (B, 3) [m], R (B, 3, 3), J (B, 6, dof))."""
-    pk = packed_for(kin)
+def chain_fk_jacobian(kin, Q, backend: str = "auto", shortcuts: bool = True):
+    """Compiled FK and Jacobian at the rows of Q (B, dof): (P (B, 3) [m], R (B, 3, 3), J (B, 6, dof)).
+
+    ``shortcuts=False`` packs the chain without the z-hinge shortcut (see :func:`pack_chain`).
+    """
+    pk = packed_for(kin) if shortcuts else pack_chain(kin.robot.chain(), kin.joint_limits, kin.task_rows,
+                                                      kin.position_only, shortcuts=False)
     Q = np.ascontiguousarray(Q, dtype=float)
     if Q.ndim != 2 or Q.shape[1] != pk.dof:
         raise InputError(f"Q must have shape (B, {pk.dof}), got {Q.shape}")

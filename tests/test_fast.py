@@ -48,17 +48,19 @@ def mujoco_ok(kin, target, q, tol_pos=TOL_POS, tol_rot=TOL_ROT):
 
 @pytest.mark.parametrize("name", robots.names())
 def test_compiled_fk_and_jacobian_equal_the_numpy_chain(kins, name):
-    """Compiled FK and Jacobian agree with robots.Chain to 1e-12, inside and far outside the limits."""
+    """Compiled FK and Jacobian agree with robots.Chain to 1e-12, inside and far outside the limits, with
+    and without the z-hinge shortcut."""
     kin = kins[name]
     rng = np.random.default_rng(7)
     Q = np.vstack([kin.robot.random_q(rng, 64), rng.uniform(-7.0, 7.0, (64, kin.dof))])
-    P, R, J = fast.chain_fk_jacobian(kin, Q)
     chain = kin.robot.chain()
     P_ref, R_ref = chain.fk_batch(Q)
     J_ref = chain.jacobian_batch(Q)
-    assert np.abs(P - P_ref).max() <= 1e-12
-    assert np.abs(R - R_ref).max() <= 1e-12
-    assert np.abs(J - J_ref).max() <= 1e-12
+    for shortcuts in (True, False):  # the z-hinge shortcut and the general Rodrigues path
+        P, R, J = fast.chain_fk_jacobian(kin, Q, shortcuts=shortcuts)
+        assert np.abs(P - P_ref).max() <= 1e-12
+        assert np.abs(R - R_ref).max() <= 1e-12
+        assert np.abs(J - J_ref).max() <= 1e-12
     # and MuJoCo agrees with both (looser: a third implementation)
     for q, p in zip(Q[:8], P[:8]):
         assert np.abs(kin.fk(q)[0] - p).max() <= 1e-9
@@ -281,3 +283,50 @@ def test_warmup_reports_compile_and_cache():
     info = fast.warmup()
     assert info["compiled"] and info["seconds"] > 0.0
     assert info["cache_hits"] + info["cache_misses"] >= 3
+
+
+ODD_ARM = """<mujoco model="odd">
+  <worldbody>
+    <body name="base" pos="0.1 -0.2 0.3" quat="0.9 0.1 0.3 -0.2">
+      <joint name="j0" type="hinge" axis="0.3 0.5 0.8" pos="0.05 0.02 -0.01" range="-2 2"/>
+      <geom type="sphere" size="0.05"/>
+      <body name="slider" pos="0 0 0.4" quat="0.7 0.7 0 0">
+        <joint name="j1" type="slide" axis="1 0.2 0" range="-0.3 0.3"/>
+        <geom type="sphere" size="0.05"/>
+        <body name="fixed" pos="0.2 0.1 0" euler="0.3 0.2 0.1">
+          <geom type="sphere" size="0.05"/>
+          <body name="double" pos="0 0.3 0">
+            <joint name="j2" type="hinge" axis="0 1 0" pos="0 0 0.1" range="-2 2"/>
+            <joint name="j3" type="hinge" axis="1 0 0" range="-2 2"/>
+            <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.03"/>
+            <site name="ee" pos="0.3 0.01 0.02" quat="0.5 0.5 0.5 0.5"/>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_kernels_handle_slides_anchors_fixed_links_and_multi_joint_bodies(tmp_path):
+    """A user arm with an off-axis anchored hinge, a slide, a fixed body and two joints in one body: the
+    compiled and interpreted FK/Jacobian equal robots.Chain to 1e-12, and lm-fast solves position targets."""
+    path = tmp_path / "odd.xml"
+    path.write_text(ODD_ARM)
+    robot = robots.load(path, task_rows=(0, 1, 2))
+    kin = robot.kinematics()
+    chain = robot.chain()
+    Q = robot.random_q(np.random.default_rng(1), 32)
+    P_ref, R_ref = chain.fk_batch(Q)
+    J_ref = chain.jacobian_batch(Q)
+    for backend in ("auto", "python"):
+        P, R, J = fast.chain_fk_jacobian(kin, Q, backend=backend)
+        assert np.abs(P - P_ref).max() <= 1e-12
+        assert np.abs(R - R_ref).max() <= 1e-12
+        assert np.abs(J - J_ref).max() <= 1e-12
+    targets, Q0 = reachable(kin, 20, seed=3)
+    solver = solvers.make("lm-fast")
+    for i, (t, q0) in enumerate(zip(targets, Q0)):
+        r = solver.solve(kin, t, q0, TOL_POS, TOL_ROT, BUDGET, seed=i)
+        assert r.success and mujoco_ok(kin, t, r.q)
