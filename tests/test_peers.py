@@ -419,3 +419,15 @@ def test_import_solvers_works_without_any_peer_package():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == str(sorted(PEERS))
+
+
+def test_urdf_peers_do_not_support_a_robot_urdf_cannot_describe(tmp_path):
+    """A joint with a reference position: the URDF-based peers say why they skip it; mink, on the MJCF, runs."""
+    path = tmp_path / "ref.xml"
+    path.write_text(ANCHORED.replace('name="j2" axis="1 0 0"', 'name="j2" axis="1 0 0" ref="0.25"'))
+    kin = robots.load(path, ee_site="tool").kinematics()
+    why = ("joint 'j2' of ref.xml has reference position 0.25; URDF joints turn from 0, "
+           "so it cannot be written as URDF")
+    for peer in ("pybullet", "ikpy", "pink", "rtb-lm"):
+        assert solvers.make(peer).supports(kin) == (False, why)
+    assert solvers.make("mink").supports(kin) == (True, "")

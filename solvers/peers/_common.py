@@ -50,8 +50,8 @@ def peer_available(modules: tuple[str, ...], hint: str = PEERS_HINT) -> tuple[bo
 class PeerSolver(Solver):
     """Base of the peer adapters: ``peer = True``, a per-robot model cache, a common result.
 
-    Subclasses set ``MODULES`` (the imports their library needs) and ``HINT`` (the pip
-    command that installs it), and build their library's model in ``_build(robot)``; it is
+    Subclasses set ``MODULES`` (the imports their library needs), ``HINT`` (the pip
+    command that installs it) and ``NEEDS_URDF`` (False for a library that reads the MJCF), and build their library's model in ``_build(robot)``; it is
     called once per robot object and kept as long as that robot lives.
     """
 
@@ -59,6 +59,7 @@ class PeerSolver(Solver):
     family = "peer"
     MODULES: tuple[str, ...] = ()
     HINT: str = PEERS_HINT
+    NEEDS_URDF = True  # the library reads the robot from robots.urdf.urdf_path
 
     def __init__(self, **params):
         super().__init__(**params)
@@ -67,6 +68,17 @@ class PeerSolver(Solver):
     @classmethod
     def available(cls) -> tuple[bool, str]:
         return peer_available(cls.MODULES, cls.HINT)
+
+    def supports(self, kin) -> tuple[bool, str]:
+        if self.NEEDS_URDF:
+            from robots.errors import ModelError
+            from robots.urdf import urdf_path
+
+            try:
+                urdf_path(kin.robot)
+            except ModelError as e:
+                return False, str(e)
+        return True, ""
 
     def model_for(self, kin):
         """The peer's model of ``kin.robot``, built on first use and cached on the robot."""

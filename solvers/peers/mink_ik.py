@@ -64,6 +64,8 @@ class MinkIK(PeerSolver):
     def _build(self, robot):
         return _Model(robot)
 
+    NEEDS_URDF = False
+
     def supports(self, kin):
         if kin.model.nq != kin.dof:
             return False, "mink integrates every qpos of the model; this model has joints beyond the robot's"

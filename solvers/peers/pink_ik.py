@@ -37,11 +37,13 @@ class _Model:
     def __init__(self, robot):
         import pinocchio as pin
         import pink
+        from pink.exceptions import NoSolutionFound, NotWithinConfigurationLimits
         from pink.limits import ConfigurationLimit
 
         from robots.urdf import EE_LINK, urdf_path
 
         self.pin, self.pink = pin, pink
+        self.failures = (NoSolutionFound, NotWithinConfigurationLimits)
         model = pin.buildModelFromUrdf(str(urdf_path(robot)))
         self.model = model
         self.frame = EE_LINK
@@ -70,8 +72,6 @@ class PinkIK(PeerSolver):
               deadline_ns=None):
         m = self.model_for(kin)
         pink = m.pink
-        from pink.exceptions import NoSolutionFound, NotWithinConfigurationLimits
-
         lo, hi = kin.joint_limits[:, 0], kin.joint_limits[:, 1]
         q = m.q.copy()
         q[m.qsel] = np.clip(np.asarray(q0, dtype=float), lo, hi)
@@ -99,7 +99,7 @@ class PinkIK(PeerSolver):
                 break
             try:
                 v = pink.solve_ik(conf, tasks, 1.0, "daqp", damping=self.damping, limits=limits)
-            except (NoSolutionFound, NotWithinConfigurationLimits) as e:
+            except m.failures as e:
                 stopped, message = "error", f"{type(e).__name__}: {' '.join(str(e).split())}"
                 break
             if not np.all(np.isfinite(v)):
