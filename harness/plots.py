@@ -39,6 +39,8 @@ PLOTS_HINT = "pip install 'ikbench[plots]'"
 LOG_FLOOR = 1e-12  # [m] or [rad]: errors below this (an exact 0) are drawn at this floor on log axes
 DPI = 100
 PANEL_W, PANEL_H = 4.2, 3.4  # [in] one panel
+BAND_ALPHA = 0.12  # opacity of an interquartile band
+ITER_LINEAR = 10  # iterations drawn on a linear scale before the log part of the x axis
 CONVERGENCE_SUITE = "reachable"  # histories of this suite, when it is in the run
 NO_SPEED_SUITES = ("unreachable",)  # suites where success is not the point of the comparison
 
@@ -286,6 +288,20 @@ def convergence_curves(h: pd.DataFrame, column: str) -> pd.DataFrame:
     return pd.DataFrame({"q25": q[0], "median": q[1], "q75": q[2], "n": v.shape[1]}, index=wide.index)
 
 
+def _iteration_axis(ax, last: int) -> None:
+    """x from iteration 0 to ``last``: linear up to ITER_LINEAR, logarithmic beyond (symlog), so
+    both the first steps and a 200-iteration tail are visible; plain integer tick labels."""
+    from matplotlib.ticker import FixedLocator, NullLocator, ScalarFormatter
+
+    last = max(last, 1)
+    ax.set_xscale("symlog", linthresh=ITER_LINEAR, linscale=1.0)
+    ax.set_xlim(0, last)
+    ticks = [t for t in (0, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000) if t <= last]
+    ax.xaxis.set_major_locator(FixedLocator(ticks))
+    ax.xaxis.set_minor_locator(NullLocator())
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+
+
 def convergence_figure(run: RunData) -> Figure:
     """Position and rotation error against iteration: median line, IQR band, per solver, per robot."""
     h = run.histories
@@ -308,7 +324,7 @@ def convergence_figure(run: RunData) -> Figure:
             ax.grid(True, which="major", alpha=0.3)
             if r == 0:
                 ax.set_title(f"{robot}  ({_suite_title(hr['suite'])}, {hr.groupby(['suite', 'trial']).ngroups} trials)")
-            ax.set_xlabel("iteration")
+            ax.set_xlabel(f"iteration (linear to {ITER_LINEAR}, then log)")
             if c == 0:
                 ax.set_ylabel(f"{'position' if r == 0 else 'rotation'} error [{unit}]")
             if r == 1 and pos_only:
@@ -317,12 +333,14 @@ def convergence_figure(run: RunData) -> Figure:
             for solver, g in hr.groupby("solver", sort=True):
                 cur = convergence_curves(g, column).clip(lower=LOG_FLOOR)
                 x = cur.index.to_numpy()
-                ax.fill_between(x, cur["q25"], cur["q75"], color=colours[solver], alpha=0.2, linewidth=0)
-                ax.plot(x, cur["median"], color=colours[solver], linewidth=1.6)
+                # light bands: with many solvers they overlap, and the medians must stay readable
+                ax.fill_between(x, cur["q25"], cur["q75"], color=colours[solver], alpha=BAND_ALPHA, linewidth=0)
+                ax.plot(x, cur["median"], color=colours[solver], linewidth=1.8)
                 if solver not in used:
                     used.append(solver)
             if tol is not None:
                 ax.axhline(tol, color="0.2", linestyle="--", linewidth=0.9)
+            _iteration_axis(ax, int(hr["iter"].max()))
     fig.suptitle("Convergence: median and interquartile band of the error per iteration", fontsize=12)
     extra = [plt.Line2D([], [], color="0.2", linestyle="--", label="tolerance")] if tol_pos is not None else []
     _legend(fig, colours, sorted(used), extra)
