@@ -6,7 +6,8 @@ How a run goes:
    solver that is unavailable here or does not support a robot.
 2. The trials are cut into units (one robot x solver x suite, a run of trial indices) and
    handed to ``workers`` processes. Each worker first times the calibration workload
-   (:func:`calibrate`), then, per trial: draws the trial from its own seed (before timing),
+   (:func:`calibrate`; again between units every RECALIBRATE_EVERY seconds, since the load
+   of a shared machine drifts; time_norm = time_s / the latest calibration), then, per trial: draws the trial from its own seed (before timing),
    times the solve alone with ``perf_counter_ns`` and gc off (one warm-up solve per solver
    and robot in each worker is dropped), and re-checks the returned q with an independent
    MuJoCo FK (a kinematics object of its own, not the solver's): that decides ``success``.
@@ -69,6 +70,7 @@ HISTORY_TRIALS = 10  # histories are kept for trials 0..HISTORY_TRIALS-1 of each
 HARD_LIMIT_GRACE = 1.0  # [s] a solve is killed at timeout + max(grace, timeout) after it started
 UNIT_MAX = 25  # trials per unit handed to a worker
 FLUSH_EVERY = 0.5  # [s] journal flush period
+RECALIBRATE_EVERY = 5.0  # [s] a worker recalibrates between units after this long
 CALIBRATION = {"robot": "panda", "calls": 300, "repeats": 7, "configurations": 16, "damping": 0.05}
 PLUGINS_ENV = "IKBENCH_PLUGINS"
 EXECUTORS = ("local", "dask")
@@ -458,6 +460,7 @@ def _worker_main(conn, cfg_dict: dict, modules: list[str]) -> None:
         finally:
             return
     calib_s = cal["median_s"]
+    calib_at = time.monotonic()
     cache: OrderedDict = OrderedDict()
     warmed: set = set()
     robots_cache: dict = {}
@@ -468,6 +471,15 @@ def _worker_main(conn, cfg_dict: dict, modules: list[str]) -> None:
             return
         if task is None:
             return
+        if time.monotonic() - calib_at > RECALIBRATE_EVERY:
+            # Recalibrate between units: the load of a shared machine drifts, and time_norm
+            # divides each trial by the workload timed nearest to it.
+            cal = calibrate()
+            calib_s, calib_at = cal["median_s"], time.monotonic()
+            try:
+                conn.send(("calib", cal))
+            except OSError:
+                return
         combo = Combo(*task["combo"])
         key = (combo.robot, combo.solver)
         pending = list(task["indices"])
@@ -789,6 +801,22 @@ class _Progress:
             self.p = None
 
 
+def _record_calibration(meta: dict, session: int, wid: int, cal: dict) -> None:
+    """Add a worker's calibration to run.json's record: per worker its first one and the spread of all."""
+    cal_meta = meta["calibration"]
+    entry = next((e for e in cal_meta["workers"] if e["session"] == session and e["worker"] == wid), None)
+    if entry is None:
+        entry = {"session": session, "worker": wid, "first_s": cal["median_s"], "first_times_s": cal["times_s"],
+                 "medians_s": []}
+        cal_meta["workers"].append(entry)
+    entry["medians_s"].append(cal["median_s"])
+    entry["count"] = len(entry["medians_s"])
+    meds = [m for e in cal_meta["workers"] for m in e["medians_s"]]
+    cal_meta["median_s"] = float(np.median(meds))
+    cal_meta["min_s"] = float(np.min(meds))
+    cal_meta["max_s"] = float(np.max(meds))
+
+
 def _schedule(cfg: RunConfig, units: deque, journal: Journal, meta: dict, meta_path: Path, modules, bar) -> None:
     """Hand the units to worker processes, replace dead or hung workers, journal the rows."""
     if not units:
@@ -852,14 +880,11 @@ def _schedule(cfg: RunConfig, units: deque, journal: Journal, meta: dict, meta_p
                     while w.conn.poll():
                         msg = w.conn.recv()
                         kind = msg[0]
-                        if kind == "ready":
-                            w.ready = True
-                            w.calibration = msg[1]
-                            start_failures = 0
-                            meta["calibration"]["workers"].append(
-                                {"session": session, "worker": w.wid, **msg[1]})
-                            meds = [c["median_s"] for c in meta["calibration"]["workers"]]
-                            meta["calibration"]["median_s"] = float(np.median(meds))
+                        if kind in ("ready", "calib"):
+                            if kind == "ready":
+                                w.ready = True
+                                start_failures = 0
+                            _record_calibration(meta, session, w.wid, msg[1])
                             report.write_json(meta_path, meta)
                         elif kind == "fatal":
                             raise RunError(f"a worker process could not start: {msg[1]}")

@@ -102,3 +102,35 @@ class Slow(DLS):
     def solve(self, *args, **kwargs):
         time.sleep(0.02)
         return super().solve(*args, **kwargs)
+
+
+@register
+class Lies(_Faulty):
+    name = "fault-lie"
+    description = "test fault: claims convergence at its start configuration on even seeds"
+
+    def fault(self, kin, q0, deadline_ns):
+        return IKResult(q=np.array(q0, dtype=float), success=True, iterations=0, pos_err=0.0, rot_err=0.0,
+                        status="converged")
+
+
+@register
+class LeavesLimits(_Faulty):
+    name = "fault-limits"
+    description = "test fault: returns a configuration 0.1 rad past every upper joint limit on even seeds"
+
+    def fault(self, kin, q0, deadline_ns):
+        q = kin.joint_limits[:, 1] + 0.1
+        return IKResult(q=q, success=False, iterations=1, pos_err=1.0, rot_err=1.0, status="max_iters")
+
+
+@register
+class PlanarOnly(DLS):
+    name = "test-planar-only"
+    description = "test solver: damped least squares that supports only robots of at most 3 joints"
+    family = "test-fault"
+
+    def supports(self, kin):
+        if kin.dof > 3:
+            return False, f"supports at most 3 joints, {kin.robot.name} has {kin.dof}"
+        return True, ""
