@@ -126,21 +126,28 @@ def time_solver(name: str, solver, kin, check_kin, trials, opts, budget_s: float
 
 
 def time_batch(solver, kin, check_kin, trials, opts) -> dict:
-    """One warm-up and one timed solve_batch over all trials; success by the MuJoCo re-check."""
+    """One warm-up and one timed solve_batch over all trials, targets passed as (P, R) arrays; the
+    conversion from a list of Poses is timed apart. Success by the MuJoCo re-check."""
+    from solvers.base import stack_targets
+
     targets = [t.targets[0] for t in trials]
+    t0 = time.perf_counter_ns()
+    P, R = stack_targets(targets)
+    stack_s = (time.perf_counter_ns() - t0) * 1e-9
     Q0 = np.array([t.q0 for t in trials])
     args = (opts["tol_pos"], opts["tol_rot"], opts["max_iters"])
     seed = trials[0].seed
-    solver.solve_batch(kin, targets[: min(64, len(targets))], Q0[: min(64, len(targets))], *args, seed=seed)
+    k = min(64, len(targets))
+    solver.solve_batch(kin, (P[:k], R[:k]), Q0[:k], *args, seed=seed)
     gc.disable()
     t0 = time.perf_counter_ns()
-    batch = solver.solve_batch(kin, targets, Q0, *args, seed=seed)
+    batch = solver.solve_batch(kin, (P, R), Q0, *args, seed=seed)
     elapsed = (time.perf_counter_ns() - t0) * 1e-9
     gc.enable()
     ok = np.array([recheck(check_kin, t, q, opts["tol_pos"], opts["tol_rot"]) for t, q in zip(targets, batch.q)])
-    threads = _threads()
     return {"n": len(trials), "seconds": elapsed, "rate": len(trials) / elapsed, "success": float(ok.mean()),
-            "agree": float((ok == batch.success).mean()), "threads": threads}
+            "agree": float((ok == batch.success).mean()), "threads": _threads(),
+            "stack_us": stack_s / len(trials) * 1e6, "iters_mean": float(batch.iterations.mean())}
 
 
 def _threads() -> int:
@@ -235,9 +242,9 @@ def run(robot_names, solver_names=None, out=sys.stdout, **kw) -> dict:
             btrials = suites.make("reachable", robot, opts["batch_n"], seed=opts["seed"])
             batch = time_batch(solvers.make(FAST), robot.kinematics(), robot.kinematics(), btrials, opts)
             p(f"{rname:<8} {FAST + ' batch':<16} {batch['n']:>6} {100 * batch['success']:>7.2f}% "
-              f"{batch['rate']:>10.0f}  (one solve_batch call, {batch['threads']} threads, "
-              f"{batch['seconds']:.3f} s; solver verdict agrees with the re-check on "
-              f"{100 * batch['agree']:.2f}%)")
+              f"{batch['rate']:>10.0f}  one solve_batch call on (P, R) arrays, {batch['threads']} threads, "
+              f"{batch['seconds']:.3f} s, {batch['iters_mean']:.1f} iterations mean; solver verdict = re-check on "
+              f"{100 * batch['agree']:.2f}%; Pose list -> arrays {batch['stack_us']:.2f} us/target apart")
         results["robots"][rname] = {"lines": lines, "batch": batch}
     p("")
     p(f"end: {load_text()}")

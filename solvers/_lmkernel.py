@@ -65,7 +65,7 @@ FIXED, HINGE, SLIDE, HINGE_Z = 0, 1, 2, 3  # HINGE_Z: a hinge about the link's z
 ST_CONVERGED, ST_MAX_ITERS, ST_SINGULAR, ST_UNREACHABLE, ST_ERROR, ST_TIMEOUT = 0, 1, 2, 3, 4, 5
 # cfg: per-solve settings, one float array
 C_TOL_POS, C_TOL_ROT, C_MAX_ITERS, C_SEARCH_ITERS, C_MAX_RESTARTS, C_LAMBDA, C_WBAR, C_MAX_STEP, C_STALL, \
-    C_DEADLINE, NCFG = range(11)
+    C_DEADLINE, C_PROGRESS, NCFG = range(12)
 # info: per-solve outputs
 I_STATUS, I_ITERS, I_POS, I_ROT, I_RESTARTS, NINFO = range(6)
 # MRG32k3a (L'Ecuyer 1999): float arithmetic below 2^53, identical compiled and interpreted.
@@ -507,6 +507,7 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
     max_step = cfg[C_MAX_STEP]
     stall_n = int(cfg[C_STALL])
     deadline = cfg[C_DEADLINE]
+    progress = cfg[C_PROGRESS]
     record = hist.shape[0] > 0
     # carve the work buffer: q, dq, best_q, g, p, e, R, J, A, tmp, free, A0
     q = work[0: dof]
@@ -573,7 +574,7 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
         if deadline > 0.0 and (it & 7) == 7 and _now_ns(clk) > deadline:
             status = ST_TIMEOUT
             break
-        if E < 0.99 * search_best:
+        if E < progress * search_best:
             search_best = E
             since_better = 0
         else:

@@ -159,11 +159,15 @@ def nonnegative_int(x) -> bool:
 class FastLM(Solver):
     """Levenberg-Marquardt with Sugihara's error-dependent damping and random restarts, compiled whole.
 
-    Iteration: (J^T W J + (lambda E + wbar) I) dq = J^T W e with E = e^T W e / 2 (W selects the task rows),
-    |dq| <= max_step, q <- clamp(q + dq, limits), so every iterate and the answer lie within the limits.
-    A search restarts from a uniform random configuration (seeded by ``seed``) after ``search_iters``
-    iterations or ``stall`` iterations without a 1% drop of its best E. ``max_iters`` caps the
-    iterations over all searches; ``restarts`` the searches after the first.
+    Iteration: (J^T W J + (lambda E + wbar) I) dq = J^T W e with E = e^T W e / 2 (W selects the task
+    rows), |dq| <= max_step, then q <- clamp(q + dq, limits). Joints on a limit that the step would push
+    further out are held (an active set, see :func:`solvers._lmkernel.lm_step`), so every iterate and
+    the answer lie within the limits and convergence is declared only there. A search is abandoned for a
+    uniform random configuration (drawn from ``seed``) after ``search_iters`` iterations, or after
+    ``stall`` iterations in a row in which its best E did not fall below ``progress`` times the previous
+    best. ``max_iters`` caps the iterations over all searches (a restart costs an FK evaluation, not an
+    iteration); ``restarts`` caps the searches after the first; ``deadline_ns`` stops the solve.
+    ``solve_batch`` runs B solves over every core; solve b there equals ``solve(..., seed=seed + b)``.
     """
 
     name = "lm-fast"
@@ -175,7 +179,10 @@ class FastLM(Solver):
         "wbar": Param(1e-6, positive, "> 0", "wbar: the constant damping that keeps the system definite"),
         "search_iters": Param(30, positive_int, "an integer > 0", "iterations per search before a restart"),
         "stall": Param(3, positive_int, "an integer > 0", "restart after this many iterations without progress"),
-        "restarts": Param(100, nonnegative_int, "an integer >= 0", "restarts from random configurations"),
+        "progress": Param(0.5, lambda x: positive(x) and x < 1, "in (0, 1)",
+                          "a search progresses when its best E falls below this factor times the previous best"),
+        "restarts": Param(1000, nonnegative_int, "an integer >= 0",
+                          "most restarts from random configurations (max_iters usually binds first)"),
         "max_step": Param(math.inf, lambda x: positive(x) or x == math.inf, "> 0 (inf to disable)",
                           "largest |dq| per iteration [rad]"),
         "backend": Param("auto", one_of(*BACKENDS), " or ".join(BACKENDS),
@@ -192,6 +199,7 @@ class FastLM(Solver):
         cfg[self._K.C_WBAR] = self.wbar
         cfg[self._K.C_MAX_STEP] = self.max_step
         cfg[self._K.C_STALL] = self.stall
+        cfg[self._K.C_PROGRESS] = self.progress
         cfg.setflags(write=False)
         self._cfg0 = cfg
         self._cfg_key, self._cfg_last = None, None
