@@ -8,8 +8,9 @@ drawn from its own seed alone (:func:`trial_seed`), so a trial can be generated 
 Suites:
     reachable: the target is the FK of a uniform random configuration within the limits.
     near-singular: targets at configurations whose manipulability is below a per-robot
-        threshold: the arm's known singular postures (outstretched arm, aligned wrist axes,
-        folded planar arm), which put half of them just inside the reach boundary.
+        threshold: the arm's known singular postures (outstretched elbow or planar arm, aligned
+        wrist axes) and "boundary" targets, configurations pushed by gradient ascent
+        to the reach boundary, where the fully stretched arm is singular.
     unreachable: positions 5-50 % beyond the reach (the largest distance from the shoulder
         point any configuration attains), in a random direction of the task's plane or space.
     trajectory: a path through keyframes (linear in position, slerp in orientation) sampled
@@ -41,12 +42,13 @@ TRAJ_KEY_STEP = 0.6  # largest joint change between consecutive keyframes [rad]
 SINGULAR_NOISE = 0.02  # joint noise around a singular posture [rad]
 SINGULAR_THRESHOLD_FRACTION = 0.1  # threshold = this fraction of the median manipulability
 SINGULAR_TRIES = 30
+BOUNDARY_STEPS = 60  # gradient steps that take a "boundary" near-singular target to the reach
 
 # Known singular postures of the built-in arms: label -> {joint index: value [rad]}.
 # Joints not named stay uniform random. "stretched" postures lie at the reach boundary.
 SINGULAR_POSTURES: dict[str, tuple[tuple[str, dict[int, float]], ...]] = {
-    "planar2": (("stretched", {1: 0.0}), ("folded", {1: 3.05})),
-    "planar3": (("stretched", {1: 0.0, 2: 0.0}), ("folded-tip", {1: 0.0, 2: 3.05})),
+    "planar2": (("stretched", {1: 0.0}),),  # folded (q2 = pi) lies beyond the joint limit of 3.05
+    "planar3": (("stretched", {1: 0.0, 2: 0.0}),),
     "ur5e": (("elbow-stretched", {2: 0.0}), ("wrist-aligned", {4: 0.0})),
     "panda": (("elbow-stretched", {3: -0.0698}), ("wrist-aligned", {5: 0.0})),
     "iiwa7": (("elbow-stretched", {3: 0.0}), ("wrist-aligned", {5: 0.0})),
@@ -228,22 +230,41 @@ def _near_singular(robot, rng, srng, start):
     lo, hi = robot.joint_limits[:, 0], robot.joint_limits[:, 1]
     postures = SINGULAR_POSTURES.get(robot.name)
     best_q, best_m, label = None, math.inf, "min-manipulability"
+    choices = (postures or ()) + (("boundary", None),)
     for attempt in range(SINGULAR_TRIES):
         q = robot.random_q(rng)
-        if postures:
-            label, joints = postures[int(rng.integers(len(postures)))]
+        label, joints = choices[int(rng.integers(len(choices)))]
+        if joints is None:
+            q = _stretch(kin, q, consts["center"], lo, hi)
+            if np.linalg.norm(kin.fk(q)[0] - consts["center"]) < 0.95 * consts["reach"]:
+                label = "critical-point"  # the ascent stalled at another critical point of the distance
+        else:
             noise = SINGULAR_NOISE / (1 + attempt)
             for j, v in joints.items():
                 q[j] = v + rng.uniform(-noise, noise)
             q = np.clip(q, lo, hi)
         m = kin.manipulability(q)
         if m < best_m:
-            best_q, best_m = q, m
-            if not postures:
-                label = "min-manipulability"
-        if postures and m <= thr:
+            best_q, best_m, best_label = q, m, label
+        if m <= thr:
             break
+    label = best_label
     return (_pose(kin, best_q),), _start(robot, srng, start), label, best_q
+
+
+def _stretch(kin, q, center, lo, hi, steps: int = BOUNDARY_STEPS) -> np.ndarray:
+    """Push q toward the reach boundary: projected gradient ascent on |p - center|^2 from q."""
+    q = q.copy()
+    step = 0.2
+    for _ in range(steps):
+        p, _R, J = kin.fk_jacobian(q)
+        g = J[:3].T @ (p - center)
+        n = float(np.sqrt(g @ g))
+        if n < 1e-12:
+            break
+        q = np.clip(q + step * g / n, lo, hi)
+        step = max(0.93 * step, 2e-3)
+    return q
 
 
 def _unreachable(robot, rng, srng, start):
