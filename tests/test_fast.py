@@ -330,3 +330,47 @@ def test_kernels_handle_slides_anchors_fixed_links_and_multi_joint_bodies(tmp_pa
     for i, (t, q0) in enumerate(zip(targets, Q0)):
         r = solver.solve(kin, t, q0, TOL_POS, TOL_ROT, BUDGET, seed=i)
         assert r.success and mujoco_ok(kin, t, r.q)
+
+
+def test_bench_prints_the_fast_path_peers_and_batch(capsys):
+    """`ikbench bench` on a small sample prints a row per solver, the batch line, the compile line and the load."""
+    from harness import cli
+
+    rc = cli.main(["bench", "--robots", "iiwa7", "--solvers", "lm-fast,dls", "--n", "20", "--peer-n", "5",
+                   "--batch-n", "50", "--max-iters", "1000"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "compiled kernels: numba; first call" in out and "start: load average" in out
+    rows = {line.split()[1]: line.split() for line in out.splitlines()
+            if line.startswith("iiwa7 ") and "lm-fast batch" not in line}
+    assert rows["lm-fast"][2] == "20" and rows["lm-fast"][3] == "100.00%"
+    assert rows["dls"][2] == "20"
+    batch = next(line for line in out.splitlines() if line.startswith("iiwa7    lm-fast batch"))
+    assert batch.split()[3] == "50" and batch.split()[4] == "100.00%"
+
+
+def test_bench_bad_robot_exits_2_with_one_line(capsys):
+    """An unknown robot: exit code 2 and the project's one-line message, nothing printed to stdout."""
+    from harness import cli
+
+    assert cli.main(["bench", "--robots", "pandda"]) == 2
+    cap = capsys.readouterr()
+    assert cap.err == "ikbench: error: unknown robot 'pandda'; known: iiwa7, panda, planar2, planar3, ur5e; " \
+                      "did you mean 'panda'?\n"
+    assert cap.out == ""
+
+
+def test_bench_recheck_rejects_limit_violations_and_misses(kins):
+    """The bench's own verdict: a q outside the limits or off the target by more than tol fails."""
+    from harness.bench import recheck
+
+    kin = kins["panda"]
+    q = kin.home.copy()
+    target = robots.Pose(*kin.fk(q))
+    assert recheck(kin, target, q, TOL_POS, TOL_ROT)
+    off = q.copy()
+    off[0] += 1e-3
+    assert not recheck(kin, target, off, TOL_POS, TOL_ROT)
+    out = q.copy()
+    out[3] = kin.joint_limits[3, 1] + 0.01
+    assert not recheck(kin, robots.Pose(*kin.fk(out)), out, TOL_POS, TOL_ROT)
