@@ -228,7 +228,7 @@ class ReachEnv(gym.Env):
             self._camera = mujoco.MjvCamera()
             consts = suites.constants(self.robot)
             self._camera.lookat[:] = consts["center"]
-            self._camera.distance = 2.4 * consts["reach"]
+            self._camera.distance = 3.2 * consts["reach"]
             self._camera.azimuth = 135.0
             self._camera.elevation = -90.0 if self.robot.task_rows == (0, 1) else -25.0
         if self.mode == "kinematic":
@@ -237,10 +237,11 @@ class ReachEnv(gym.Env):
         scn = self._renderer.scene
         if self.targets and scn.ngeom < scn.maxgeom:
             g = scn.geoms[scn.ngeom]
-            size = max(0.02, 0.025 * suites.constants(self.robot)["reach"])
+            size = max(0.02, 0.03 * suites.constants(self.robot)["reach"])
             mujoco.mjv_initGeom(g, int(mujoco.mjtGeom.mjGEOM_SPHERE), np.array([size, size, size]),
                                 np.asarray(self.target.p, dtype=float), np.eye(3).reshape(-1),
                                 np.array([0.1, 0.9, 0.2, 0.8], dtype=np.float32))
+            g.emission = 0.6  # visible whatever the lighting
             scn.ngeom += 1
         return self._renderer.render()
 
