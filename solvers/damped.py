@@ -53,28 +53,20 @@ class SDLS(DifferentialSolver):
 
     def step(self, J, e, q):
         U, s, Vt = np.linalg.svd(J, full_matrices=False)
-        blocks = self._blocks
+        keep = s > 1e-12 * s[0]
+        U, s, Vt = U[:, keep], s[keep], Vt[keep]
         rho = np.zeros(J.shape[1])
-        for b in blocks:
-            rho += np.sqrt(np.sum(J[b] * J[b], axis=0))
-        alpha = U.T @ e
-        gmax = self.gamma_max
-        dq = np.zeros(J.shape[1])
-        cutoff = 1e-12 * s[0]
-        for i in range(s.size):
-            si = s[i]
-            if not si > cutoff:
-                break
-            u = U[:, i]
-            N = 0.0
-            for b in blocks:
-                N += math.sqrt(float(u[b] @ u[b]))
-            v = Vt[i]
-            M = float(np.abs(v) @ rho) / si
-            gamma = gmax * min(1.0, N / M) if M > 0.0 else gmax
-            phi = v * (alpha[i] / si)
-            dq += clamp_max_abs(phi, gamma)
-        return clamp_max_abs(dq, gmax)
+        N = np.zeros(s.size)
+        for b in self._blocks:
+            rho += np.sqrt(np.einsum("ij,ij->j", J[b], J[b]))
+            N += np.sqrt(np.einsum("ij,ij->j", U[b], U[b]))
+        M = (np.abs(Vt) @ rho) / s
+        gamma = self.gamma_max * np.minimum(1.0, N / M)
+        phi = Vt * ((U.T @ e) / s)[:, None]  # row i: sigma_i^-1 alpha_i v_i
+        peak = np.max(np.abs(phi), axis=1)
+        scale = np.minimum(1.0, np.divide(gamma, peak, out=np.ones_like(peak), where=peak > gamma))
+        dq = scale @ phi
+        return clamp_max_abs(dq, self.gamma_max)
 
 
 ADAPTIVE_METHODS = ("singular-value", "manipulability")
@@ -158,6 +150,19 @@ def _weight_ok(x) -> bool:
     return positive(x)
 
 
+class _Stuck:
+    """The configuration at which the LM safeguard found no descent step (NaN when none)."""
+
+    def __init__(self, n: int):
+        self.q = np.full(n, np.nan)
+
+    def copy_from(self, q: np.ndarray) -> None:
+        self.q[:] = q
+
+    def holds(self, q: np.ndarray) -> bool:
+        return bool(np.array_equal(self.q, q))
+
+
 @register
 class LM(DifferentialSolver):
     """Levenberg-Marquardt with error-dependent damping (Sugihara 2011), or Chan's.
@@ -215,6 +220,7 @@ class LM(DifferentialSolver):
         self._po = kin.position_only
         self._e6 = np.zeros(6)
         self._trial = np.zeros(n)
+        self._stuck = _Stuck(n)
 
     def damping(self, E: float) -> float:
         """The scalar of W_N = damping * I at weighted squared error E."""
@@ -254,6 +260,9 @@ class LM(DifferentialSolver):
         dq = self._solve(A, g, q)
         if not self.safeguard:
             return dq
+        if self._stuck.holds(q):
+            dq[:] = 0.0
+            return dq
         trial = self._trial
         for _ in range(SAFEGUARD_TRIES):
             n = math.sqrt(float(dq @ dq))
@@ -265,8 +274,12 @@ class LM(DifferentialSolver):
             if self._clamp:
                 np.clip(trial, self._lo, self._hi, out=trial)
             if self.weighted_error(trial) < E:
-                break
+                return dq
             A.flat[self._diag] += 9.0 * mu  # damping x 10
             mu *= 10.0
             dq = self._solve(A, g, q)
+        # No step lowers E: q is a (limit-constrained) local minimum. Stay, and remember it so that
+        # the iterations left cost one FK each instead of SAFEGUARD_TRIES.
+        self._stuck.copy_from(q)
+        dq[:] = 0.0
         return dq
