@@ -173,8 +173,8 @@ def render_frames(robot, qs: np.ndarray, targets, labels=None, *, width: int = W
     radius = 0.03 * max(float(robot.model.stat.extent), 0.5)
     axis_len = 5 * radius
     images = []
-    _headless_gl()
     try:
+        _headless_gl()
         renderer = mujoco.Renderer(m, height, width)
     except Exception as e:  # no EGL/OSMesa: say how to fix it instead of a traceback
         raise RunError(f"cannot render with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}: {' '.join(str(e).split())}; "

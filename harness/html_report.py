@@ -167,12 +167,15 @@ def page(run: plots.RunData, figures: plots.PlotOutput) -> str:
 def write_html(run_dir, *, animate: bool = True) -> Path:
     """Write ``DIR/report.html`` and return its path.
 
+    The PNG figures are drawn afresh; the arm GIFs that ``ikbench plot`` already wrote into DIR
+    are embedded as they are, and rendered only where missing.
+
     Raises:
         RunError: DIR is not a readable run directory, or matplotlib is missing (nothing written).
     """
     plots.require_matplotlib()
     run = plots.load_run(run_dir)
-    text = page(run, plots.render_run(run, animate=animate))
+    text = page(run, plots.render_run(run, animate=animate, reuse_gifs=True))
     path = run.dir / PAGE
     path.write_text(text, encoding="utf-8")
     return path

@@ -302,6 +302,17 @@ def _iteration_axis(ax, last: int) -> None:
     ax.xaxis.set_major_formatter(ScalarFormatter())
 
 
+def opaque_histories(h: pd.DataFrame) -> list[str]:
+    """Solvers whose every history is a single step (start and end only), sorted.
+
+    A peer library that iterates inside one call (pybullet) reports its start and its result;
+    drawn as a curve it would look like a one-iteration solve, so it is left out of the
+    convergence figure and named instead.
+    """
+    rows = h.groupby(["solver", "robot", "suite", "trial"]).size().groupby(level="solver").max()
+    return sorted(rows[rows <= 2].index)
+
+
 def convergence_figure(run: RunData) -> Figure:
     """Position and rotation error against iteration: median line, IQR band, per solver, per robot."""
     h = run.histories
@@ -310,10 +321,16 @@ def convergence_figure(run: RunData) -> Figure:
     suites = set(h["suite"])
     if CONVERGENCE_SUITE in suites:
         h = h[h["suite"] == CONVERGENCE_SUITE]
+    flat = opaque_histories(h)
+    h = h[~h["solver"].isin(flat)]
+    if h.empty:
+        raise RunError(f"no per-iteration histories in {str(run.dir)!r}: every solver's history is one step "
+                       f"({', '.join(flat)})")
     robots_ = [r for r in run.robots if r in set(h["robot"])]
     colours = solver_colours(run.solvers)
     tol_pos, tol_rot = _tolerances(run.meta)
     fig, axes = _grid(2, len(robots_), len(set(h["solver"])) + 1)
+
     used = []
     for c, robot in enumerate(robots_):
         hr = h[h["robot"] == robot]
@@ -341,7 +358,10 @@ def convergence_figure(run: RunData) -> Figure:
             if tol is not None:
                 ax.axhline(tol, color="0.2", linestyle="--", linewidth=0.9)
             _iteration_axis(ax, int(hr["iter"].max()))
-    fig.suptitle("Convergence: median and interquartile band of the error per iteration", fontsize=12)
+    title = "Convergence: median and interquartile band of the error per iteration"
+    if flat:
+        title += f"\nnot shown, one opaque step without per-iteration history: {', '.join(flat)}"
+    fig.suptitle(title, fontsize=12)
     extra = [plt.Line2D([], [], color="0.2", linestyle="--", label="tolerance")] if tol_pos is not None else []
     _legend(fig, colours, sorted(used), extra)
     return fig
@@ -487,11 +507,12 @@ class PlotOutput:
     skipped: dict[str, str] = field(default_factory=dict)
 
 
-def render_run(run: RunData, *, animate: bool = True) -> PlotOutput:
+def render_run(run: RunData, *, animate: bool = True, reuse_gifs: bool = False) -> PlotOutput:
     """Render every figure of a run in memory.
 
     A figure whose input the run lacks (no histories, no trajectory suite) is skipped with the
-    reason; the rest are still made.
+    reason; the rest are still made. With ``reuse_gifs``, an ``arm_<robot>.gif`` already in the
+    run directory and not older than its trials.csv is taken as it is (rendering is the slow part).
     """
     out = PlotOutput()
     for name, make in FIGURES.items():
@@ -504,6 +525,10 @@ def render_run(run: RunData, *, animate: bool = True) -> PlotOutput:
 
         for robot in run.robots:
             name = f"arm_{robot}.gif"
+            old = run.dir / name
+            if reuse_gifs and old.is_file() and old.stat().st_mtime >= (run.dir / "trials.csv").stat().st_mtime:
+                out.files[name] = old.read_bytes()
+                continue
             try:
                 out.files[name] = anim.arm_gif(run, robot)
             except RunError as e:

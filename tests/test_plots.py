@@ -130,13 +130,15 @@ def test_html_report_is_one_self_contained_page_with_tables_and_figures(run_dir,
         assert cell in text
 
 
-def test_report_html_flag_writes_the_page(run_dir, capsys):
-    """`ikbench report DIR --html` writes DIR/report.html and says where."""
+def test_report_html_flag_writes_the_page_with_the_plotted_gifs(run_dir, plotted, capsys):
+    """`ikbench report DIR --html` writes DIR/report.html, says where, and embeds the GIFs `plot` wrote."""
     (run_dir / "report.html").unlink(missing_ok=True)
     assert cli.main(["report", str(run_dir), "--html"]) == 0
     out = capsys.readouterr().out
-    assert str(run_dir / "report.html") in out
-    assert (run_dir / "report.html").read_text(encoding="utf-8").count("data:image/gif;base64,") == len(ROBOTS)
+    assert str(run_dir / "report.html") in out.splitlines()
+    text = (run_dir / "report.html").read_text(encoding="utf-8")
+    gifs = re.findall(r'src="data:image/gif;base64,([^"]*)"', text)
+    assert sorted(base64.b64decode(g) for g in gifs) == sorted((run_dir / f"arm_{r}.gif").read_bytes() for r in ROBOTS)
 
 
 @pytest.mark.parametrize("command", [["plot"], ["report", "--html"]])
@@ -216,20 +218,48 @@ def test_rendered_frame_shows_the_target_and_the_arm():
     assert np.abs(a.astype(int) - b.astype(int)).sum(axis=2).astype(bool).sum() > 500
 
 
-def test_the_animation_retracks_a_trial_the_run_solved(run_dir):
-    """The recomputed trajectory of the animated trial meets the run's tolerance on every frame when the run
-    recorded that trial as a success."""
+def test_the_animation_retracks_the_run_frame_by_frame(run_dir):
+    """The animated trial, recomputed from the run's seed, has the errors frames.csv recorded for it, and
+    it is a trial the run solved whenever the run solved any."""
+    import solvers
+
     run = plots.load_run(run_dir)
     for name in ROBOTS:
         solver = animate.animation_solver(run, name)
         index = animate.animation_trial(run, name, solver)
-        row = run.trials[(run.trials.robot == name) & (run.trials.solver == solver)
-                         & (run.trials.suite == "trajectory") & (run.trials.trial == index)]
-        if not bool(row["success"].iloc[0]):
-            continue
-        import solvers
-
+        t = run.trials[(run.trials.robot == name) & (run.trials.solver == solver) & (run.trials.suite == "trajectory")]
+        assert bool(t.set_index("trial").loc[index, "success"]) == bool(t["success"].any())
         robot = robots.load(name)
         trial = suites.trial("trajectory", robot, index, 0, "random")
         _, pe, re_ = animate.track_trajectory(robot, trial, solvers.make(solver), 1e-4, 1e-3, 200)
-        assert pe[-1] <= 1e-4 and re_[-1] <= 1e-3
+        f = run.frames[(run.frames.robot == name) & (run.frames.solver == solver) & (run.frames.trial == index)]
+        assert len(f) == len(pe) == suites.n_solves("trajectory")
+        np.testing.assert_allclose(pe, f["pos_err"], rtol=1e-6, atol=1e-12)
+        np.testing.assert_allclose(re_, f["rot_err"], rtol=1e-6, atol=1e-9)
+
+
+def test_solvers_with_one_step_histories_are_named_not_drawn_as_curves():
+    """A solver whose every history is start and end only (a peer iterating inside one call) is opaque."""
+    rows = []
+    for solver, lengths in (("pybullet", (2, 2, 1)), ("dls", (2, 7, 3))):
+        for trial, n in enumerate(lengths):
+            rows += [dict(robot="panda", solver=solver, suite="reachable", trial=trial, iter=i) for i in range(n)]
+    assert plots.opaque_histories(pd.DataFrame(rows)) == ["pybullet"]
+
+
+def test_plot_without_opengl_still_writes_the_figures_and_names_the_skipped_gifs(run_dir, tmp_path):
+    """MUJOCO_GL=disable: exit 0, the PNGs are written, each GIF is reported skipped with the fix."""
+    d = tmp_path / "run"
+    shutil.copytree(run_dir, d, ignore=shutil.ignore_patterns("*.png", "*.gif", "*.html"))
+    env = dict(os.environ, MUJOCO_GL="disable")
+    proc = subprocess.run([sys.executable, "-m", "harness.cli", "plot", str(d)], capture_output=True, text=True,
+                          env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    for name in plots.FIGURES:
+        assert str(d / name) in lines
+        png_size((d / name).read_bytes())
+    for robot in ROBOTS:
+        skipped = [x for x in lines if x.startswith(f"skipped arm_{robot}.gif: cannot render with MUJOCO_GL='disable'")]
+        assert len(skipped) == 1 and skipped[0].endswith("set MUJOCO_GL=egl or osmesa")
+    assert not list(d.glob("*.gif"))
