@@ -47,7 +47,8 @@ class CCD(Solver):
     PARAMS = {
         "rot_weight": Param(0.1, nonnegative, ">= 0", "w_o, orientation weight against position [m^2/rad^2]"),
         "order": Param("reverse", one_of(*CCD_ORDERS), " or ".join(CCD_ORDERS), "joint order within a sweep"),
-        "limits": Param("clamp", one_of(*LIMIT_MODES), " or ".join(LIMIT_MODES), "joint-limit handling"),
+        "limits": Param("wrap", one_of(*LIMIT_MODES), " or ".join(LIMIT_MODES),
+                        "joint-limit handling (wrap: full-turn hinges by whole turns, then clamp)"),
     }
 
     def solve(self, kin, target, q0, tol_pos=1e-4, tol_rot=1e-3, max_iters=200, *, seed=None, record=True,
