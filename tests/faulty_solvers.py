@@ -134,3 +134,14 @@ class PlanarOnly(DLS):
         if kin.dof > 3:
             return False, f"supports at most 3 joints, {kin.robot.name} has {kin.dof}"
         return True, ""
+
+
+@register
+class Unavailable(DLS):
+    name = "test-unavailable"
+    description = "test solver: never available (its library is 'not installed')"
+    family = "test-fault"
+
+    @classmethod
+    def available(cls):
+        return False, "pip install ikbench-test-nothing"
