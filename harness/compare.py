@@ -17,16 +17,32 @@ the tolerated drop even at the optimistic end of its interval. A difference that
 sample sizes cannot tell from chance (20/20 against 16/20, for example) is quiet; the
 same seed gives the same targets, so unchanged deterministic code gives d = 0 exactly.
 
-**Speed.** The time basis is ``time_norm_median`` (seconds divided by the calibration
-workload timed in the same run, so a machine that is uniformly slower does not count)
-when every compared group of both runs has it, else ``time_median_s``. With
-r = median_new / median_base on that basis, the group is **slower** when
-r > max_slowdown (a ratio, default 1.25). The median is used, not the mean or the p95,
-because the noise of a shared machine is one-sided (preemptions only ever add time) and
-the median of a group ignores up to half of its trials being hit; p95 is shown, not
-gated. The default 1.25 sits near the geometric middle of 1.0 (unchanged) and 1.5 (a
-50% slowdown): sqrt(1.5) = 1.22, so the rule tolerates run-to-run drift up to 20% either
-way before it either cries wolf on unchanged code or misses a 50% slowdown.
+**Speed.** The time basis is, in order of preference:
+
+1. ``time_floor_norm``, when both runs have trials.csv and a calibration in run.json: the
+   smallest time per iteration (``time_per_iter_s``) over the group's trials with at
+   least one iteration, divided by one call of the calibration workload at the run's
+   fastest (run.json ``calibration.call_floor_s``, see harness/timing.py). It reads "one
+   iteration of this solver on this robot costs k FK+Jacobian+6x6-solve calls".
+2. ``time_norm_median``, when every compared group of both runs has it.
+3. ``time_median_s``.
+
+With r = value_new / value_base on that basis, the group is **slower** when
+r > max_slowdown (a ratio, default 1.25). Why a floor and not a median: the noise of a
+shared machine only ever adds time (preemptions, a busy host behind the virtual CPU,
+which inflates CPU-time clocks too), and it comes in windows of about a second that can
+slow a whole group of trials. The minimum over the many iterations of a group is the
+cost of an undisturbed iteration, and the calibration's minimum is that of an
+undisturbed calibration call, so their ratio is stable while any median swings with the
+load. Measured here (2 cores, load average 4-9 from other jobs, 4 groups x 200 trials,
+6 pairs of reruns of unchanged code): time_floor_norm ratios 0.90..1.10, against
+0.4..4.1 for time_norm_median and time_median_s. The default 1.25 sits near the
+geometric middle of 1.0 (unchanged) and 1.5 (a 50% slowdown): sqrt(1.5) = 1.22. What a
+floor cannot see: a slowdown that only hits some targets, or a cost per solve rather
+than per iteration; medians and p95 are shown for those, and more iterations show in
+``iters median`` (deterministic for a given seed; gate on it with ``ikbench gate``). A
+floor needs many iterations per group to find a quiet moment: with 20 trials of a few
+iterations each (``--quick``) it is as noisy as a median, so gate timing on n >= 200.
 
 A group's verdict is ``ok``, or ``REGRESSION`` with the reasons; groups in only one of
 the runs are listed and not judged. Exit status: 1 if any group regressed, else 0;
@@ -50,6 +66,8 @@ SUMMARY_COLUMNS = (
 )
 KEY_COLUMNS = ("robot", "solver", "suite")
 NUMERIC_COLUMNS = tuple(c for c in SUMMARY_COLUMNS if c not in KEY_COLUMNS)
+FLOOR_METRIC = "time_floor_norm"  # derived from trials.csv and run.json (see the module docstring)
+METRICS = NUMERIC_COLUMNS + (FLOOR_METRIC,)
 # Arguments of `ikbench run` that change what a success is: runs that differ in them are not comparable.
 TOLERANCE_ARGS = ("tol_pos", "tol_rot", "strict")
 
@@ -72,6 +90,7 @@ class Run:
     path: Path
     rows: dict[tuple[str, str, str], dict[str, float | None]]
     meta: dict = field(default_factory=dict)
+    has_floor: bool = False  # trials.csv and a calibration in run.json: time_floor_norm computed
 
     @property
     def suites(self) -> set[str]:
@@ -150,7 +169,55 @@ def load_run(path: str | Path, label: str) -> Run:
             raise RunError(f"{label} {run_json}: not valid JSON: {e}") from None
         if not isinstance(meta, dict):
             raise RunError(f"{label} {run_json}: not a JSON object")
-    return Run(label, summary, rows, meta)
+    floors = time_floors(summary.parent / "trials.csv", label)
+    unit = calibration_call_s(meta)
+    for key, values in rows.items():
+        f = floors.get(key) if floors is not None and unit is not None else None
+        values[FLOOR_METRIC] = None if f is None else f / unit
+    return Run(label, summary, rows, meta, floors is not None and unit is not None)
+
+
+def calibration_call_s(meta: dict) -> float | None:
+    """One calibration call at the run's fastest [s] (run.json ``calibration.call_floor_s``), or None."""
+    cal = meta.get("calibration")
+    low = cal.get("call_floor_s") if isinstance(cal, dict) else None
+    if not (isinstance(low, (int, float)) and not isinstance(low, bool) and math.isfinite(low) and low > 0):
+        return None
+    return float(low)
+
+
+def time_floors(trials: Path, label: str) -> dict[tuple[str, str, str], float] | None:
+    """Per group, the smallest time_per_iter_s over its trials with at least one iteration [s]; None without trials.csv.
+
+    Raises:
+        RunError: a trials.csv without the columns this needs, or a cell that is not a number.
+    """
+    if not trials.is_file():
+        return None
+    need = ("robot", "solver", "suite", "iterations", "time_per_iter_s")
+    out: dict[tuple[str, str, str], float] = {}
+    try:
+        with open(trials, newline="") as f:
+            reader = csv.DictReader(f)
+            missing = [c for c in need if c not in (reader.fieldnames or ())]
+            if missing:
+                raise RunError(f"{label} {trials}: columns do not match trials.csv: missing {', '.join(missing)}")
+            for lineno, r in enumerate(reader, start=2):
+                it, tpi = r["iterations"].strip(), r["time_per_iter_s"].strip()
+                if not it or not tpi:
+                    continue
+                try:
+                    it_n, tpi_s = float(it), float(tpi)
+                except ValueError:
+                    raise RunError(f"{label} {trials} line {lineno}: iterations={it!r}, time_per_iter_s={tpi!r} "
+                                   "must be numbers") from None
+                if it_n >= 1 and math.isfinite(tpi_s) and tpi_s > 0:
+                    key = (r["robot"], r["solver"], r["suite"])
+                    if key not in out or tpi_s < out[key]:
+                        out[key] = tpi_s
+    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        raise RunError(f"{label} {trials}: cannot read: {e}") from None
+    return out
 
 
 def newcombe_drop_interval(p_b: float, lo_b: float, hi_b: float,
@@ -249,9 +316,13 @@ def compare(base: Run, new: Run, max_slowdown: float = DEFAULT_MAX_SLOWDOWN,
     check_thresholds(max_slowdown, max_success_drop)
     check_comparable(base, new)
     common = sorted(set(base.rows) & set(new.rows))
-    has_norm = all(base.rows[k]["time_norm_median"] is not None and new.rows[k]["time_norm_median"] is not None
-                   for k in common)
-    basis = "time_norm_median" if has_norm else "time_median_s"
+    if base.has_floor and new.has_floor:
+        basis = FLOOR_METRIC
+    elif all(base.rows[k]["time_norm_median"] is not None and new.rows[k]["time_norm_median"] is not None
+             for k in common):
+        basis = "time_norm_median"
+    else:
+        basis = "time_median_s"
     groups = []
     for key in sorted(set(base.rows) | set(new.rows)):
         b, n = base.rows.get(key), new.rows.get(key)
@@ -303,7 +374,7 @@ def format_table(c: Comparison) -> str:
     "x" columns the ratio NEW / BASE.
     """
     head = ("robot", "solver", "suite", "success %", "d pp", "iters med", "d", "time med", "x",
-            "time p95", "x", "norm med", "x", "verdict")
+            "time p95", "x", "norm med", "x", "floor", "x", "verdict")
     lines = []
     for g in c.groups:
         b, n = g.base, g.new
@@ -321,6 +392,8 @@ def format_table(c: Comparison) -> str:
             _num(g.p95_ratio, ".2f"),
             f"{_num(_get(b, 'time_norm_median'), '.4g')} -> {_num(_get(n, 'time_norm_median'), '.4g')}",
             _num(_ratio(_get(n, "time_norm_median"), _get(b, "time_norm_median")), ".2f"),
+            f"{_num(_get(b, FLOOR_METRIC), '.4g')} -> {_num(_get(n, FLOOR_METRIC), '.4g')}",
+            _num(_ratio(_get(n, FLOOR_METRIC), _get(b, FLOOR_METRIC)), ".2f"),
             g.verdict))
     widths = [max(len(h), *(len(r[i]) for r in lines)) for i, h in enumerate(head)]
     out = ["  ".join(h.ljust(w) for h, w in zip(head, widths)).rstrip()]

@@ -42,12 +42,12 @@ from pathlib import Path
 
 from robots.errors import RunError, UnknownNameError
 
-from .compare import NUMERIC_COLUMNS, Run, load_run
+from .compare import METRICS, Run, load_run
 from .suites import SUITES
 
 SELECTORS = ("robot", "solver", "suite")
 TOP_KEYS = ("baseline", "rule")
-RULE_KEYS = ("name", "baseline", *SELECTORS, *NUMERIC_COLUMNS)
+RULE_KEYS = ("name", "baseline", *SELECTORS, *METRICS)
 OPS = {"<=": operator.le, "<": operator.lt, ">=": operator.ge, ">": operator.gt, "==": operator.eq}
 _BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}
 
@@ -193,9 +193,9 @@ def load_rules(path: str | Path) -> list[Rule]:
         if not isinstance(name, str):
             raise RunError(f"{where}: name must be a string, got {name!r}")
         patterns = {s: _patterns(raw.get(s, "*"), s, where) for s in SELECTORS}
-        checks = tuple((m, parse_condition(raw[m], f"{where}: {m}")) for m in NUMERIC_COLUMNS if m in raw)
+        checks = tuple((m, parse_condition(raw[m], f"{where}: {m}")) for m in METRICS if m in raw)
         if not checks:
-            raise RunError(f"{where}: no metric to check; give one of {', '.join(NUMERIC_COLUMNS)}")
+            raise RunError(f"{where}: no metric to check; give one of {', '.join(METRICS)}")
         baseline = None
         if any(c.uses_baseline for _, c in checks):
             ref = raw.get("baseline", default_baseline)

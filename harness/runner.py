@@ -59,7 +59,7 @@ import solvers
 from robots.errors import InputError, RunError, UnknownNameError
 from robots.spatial import rotation_angle
 
-from . import report, slowdown, suites
+from . import report, slowdown, suites, timing
 from .report import FRAME_COLUMNS, HISTORY_COLUMNS, TRIAL_COLUMNS, csv_line
 
 DEFAULT_N = 200
@@ -271,7 +271,8 @@ def calibrate(repeats: int | None = None) -> dict:
             gc.enable()
         if r:
             times.append((t1 - t0) * 1e-9)
-    return {"median_s": float(np.median(times)), "times_s": times}
+    # The floor of short blocks, for time_floor_norm (harness/timing.py says why).
+    return {"median_s": float(np.median(times)), "times_s": times, "call_floor_s": timing.call_floor()}
 
 
 # --- one trial, in a worker ---------------------------------------------------------------------
@@ -815,6 +816,9 @@ def _record_calibration(meta: dict, session: int, wid: int, cal: dict) -> None:
     cal_meta["median_s"] = float(np.median(meds))
     cal_meta["min_s"] = float(np.min(meds))
     cal_meta["max_s"] = float(np.max(meds))
+    if "call_floor_s" in cal:  # the fastest calibration call of the run (harness/timing.py)
+        cal_meta["call_floor_s"] = min(cal["call_floor_s"], cal_meta.get("call_floor_s", math.inf))
+        cal_meta["call_floor"] = timing.DESCRIPTION
 
 
 def _schedule(cfg: RunConfig, units: deque, journal: Journal, meta: dict, meta_path: Path, modules, bar) -> None:

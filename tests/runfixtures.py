@@ -19,6 +19,7 @@ TRIAL_COLUMNS = ("robot", "solver", "suite", "trial", "seed", "success", "status
                  "rot_err", "time_s", "time_per_iter_s", "time_norm", "max_dq_norm", "min_manipulability",
                  "limit_violation", "error")
 CALIBRATION_S = 0.002  # [s] the calibration workload's time in these fixtures
+CALL_FLOOR_S = 1e-5  # [s] one calibration call at the run's fastest
 
 
 def wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -38,31 +39,40 @@ def group(robot="panda", solver="dls", suite="reachable", n=20, successes=20, it
                 slowdown=slowdown, machine=machine, norm=norm)
 
 
-def make_run(directory: Path, groups: list[dict], seed: int = 0, args: dict | None = None) -> Path:
-    """Write trials.csv, summary.csv and run.json for ``groups`` into ``directory``; return it."""
+def make_run(directory: Path, groups: list[dict], seed: int = 0, args: dict | None = None,
+             call_floor: float | None = CALL_FLOOR_S, trials: bool = True) -> Path:
+    """Write trials.csv (unless not ``trials``), summary.csv and run.json for ``groups`` into ``directory``.
+
+    ``call_floor`` is run.json's calibration.call_floor_s [s] (None: no calibration record).
+    """
     directory.mkdir(parents=True, exist_ok=True)
-    trials, summary = [], []
+    rows_of_trials, summary = [], []
     for g in groups:
         n = g["n"]
         times = g["time_s"] * np.linspace(0.5, 1.5, n) * g["slowdown"] * g["machine"]
         calib = CALIBRATION_S * g["machine"]
         succ = [i < g["successes"] for i in range(n)]
         for i in range(n):
-            trials.append([g["robot"], g["solver"], g["suite"], i, seed + i, int(succ[i]),
-                           "converged" if succ[i] else "max_iters", g["iters"], 1e-5, 1e-4, repr(times[i]),
-                           repr(times[i] / g["iters"]), repr(times[i] / calib) if g["norm"] else "", 0.3, 0.05, 0,
+            rows_of_trials.append([g["robot"], g["solver"], g["suite"], i, seed + i, int(succ[i]),
+                           "converged" if succ[i] else "max_iters", g["iters"], 1e-5, 1e-4, repr(float(times[i])),
+                           repr(float(times[i] / g["iters"])), repr(float(times[i] / calib)) if g["norm"] else "", 0.3, 0.05, 0,
                            ""])
         lo, hi = wilson(g["successes"], n)
         summary.append([g["robot"], g["solver"], g["suite"], n, g["successes"] / n, lo, hi, g["iters"],
                         float(np.median(times)), float(np.percentile(times, 95)),
                         float(np.median(times / calib)) if g["norm"] else "", 1e-5, 1e-4, 0.3, 0])
-    for name, cols, rows in (("trials.csv", TRIAL_COLUMNS, trials), ("summary.csv", SUMMARY_COLUMNS, summary)):
+    files = [("summary.csv", SUMMARY_COLUMNS, summary)]
+    if trials:
+        files.append(("trials.csv", TRIAL_COLUMNS, rows_of_trials))
+    for name, cols, rows in files:
         with open(directory / name, "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(cols)
             w.writerows(rows)
     meta = {"seed": seed, "args": args or {"tol_pos": 1e-4, "tol_rot": 1e-3, "strict": False, "n": 20},
             "machine": {"cpu": "fixture"}, "git_commit": "0" * 40}
+    if call_floor is not None:
+        meta["calibration"] = {"call_floor_s": call_floor, "median_s": CALIBRATION_S}
     (directory / "run.json").write_text(json.dumps(meta))
     return directory
 

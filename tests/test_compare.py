@@ -47,7 +47,7 @@ def test_identical_runs_compare_clean_with_every_group_ok(tmp_path, capsys):
             for suite in ("reachable", "unreachable"):
                 assert line_of(out, robot, solver, suite).endswith("  ok")
     assert "no regression in 8 groups" in out
-    assert "slower when the time_norm_median ratio > 1.25" in out
+    assert "slower when the time_floor_norm ratio > 1.25" in out
 
 
 def test_a_fifty_percent_slower_solver_is_a_regression_named_in_the_table(tmp_path, capsys):
@@ -63,20 +63,42 @@ def test_a_fifty_percent_slower_solver_is_a_regression_named_in_the_table(tmp_pa
     assert "1 of 8 groups regressed" in out
 
 
+SLOW_HOST = {(r, s, u): {"machine": 1.6} for r in ("panda", "ur5e") for s in ("dls", "lm")
+             for u in ("reachable", "unreachable")}
+
+
 def test_a_uniformly_slower_machine_is_not_a_regression_when_times_are_normalised(tmp_path, capsys):
-    """Every time 1.6x longer in seconds, calibration too: the normalised ratio is 1, exit 0."""
+    """Every time 1.6x longer in seconds, calibration floor too: the floor ratio is 1, exit 0."""
     base = make_run(tmp_path / "base", standard_groups())
-    slow_host = {(r, s, u): {"machine": 1.6} for r in ("panda", "ur5e") for s in ("dls", "lm")
-                 for u in ("reachable", "unreachable")}
-    new = make_run(tmp_path / "new", standard_groups(slow_host))
+    new = make_run(tmp_path / "new", standard_groups(SLOW_HOST), call_floor=1.6e-5)
     rc, out, _ = run_cli(capsys, base, new)
     assert rc == 0
     assert "1.60" in line_of(out, *KEY)  # the raw-seconds ratio is shown, not gated
 
 
+def test_the_floor_is_the_fastest_iteration_over_one_calibration_call(tmp_path):
+    """time_floor_norm = min over trials of time_s / iterations, over call_floor_s: 0.5 ms / 12 / 10 us."""
+    run = load_run(make_run(tmp_path / "r", standard_groups()), "BASE")
+    assert run.has_floor
+    assert run.rows[KEY]["time_floor_norm"] == pytest.approx(0.5e-3 / 12 / 1e-5, rel=1e-12)
+
+
+def test_medians_of_normalised_times_are_the_basis_without_trials_csv(tmp_path, capsys):
+    """NEW without trials.csv: time_norm_median decides, and a 1.6x slower host with its calibration passes."""
+    base = make_run(tmp_path / "base", standard_groups())
+    new = make_run(tmp_path / "new", standard_groups(SLOW_HOST), call_floor=1.6e-5, trials=False)
+    rc, out, _ = run_cli(capsys, base, new)
+    assert rc == 0
+    assert "slower when the time_norm_median ratio > 1.25" in out
+    new = make_run(tmp_path / "new2", standard_groups({KEY: {"slowdown": 1.5}}), trials=False)
+    rc, out, _ = run_cli(capsys, base, new)
+    assert rc == 1
+    assert "REGRESSION: time x1.50 > 1.25" in line_of(out, *KEY)
+
+
 def test_seconds_are_the_basis_when_a_run_lacks_normalised_times(tmp_path, capsys):
-    """Without time_norm_median in BASE, the seconds ratio decides: a 1.6x slower host then fails."""
-    base = make_run(tmp_path / "base", standard_groups({KEY: {"norm": False}}))
+    """Without trials.csv nor time_norm_median in BASE, the seconds ratio decides: a 1.6x slower host then fails."""
+    base = make_run(tmp_path / "base", standard_groups({KEY: {"norm": False}}), trials=False)
     new = make_run(tmp_path / "new", standard_groups({KEY: {"machine": 1.6}}))
     rc, out, _ = run_cli(capsys, base, new)
     assert rc == 1
