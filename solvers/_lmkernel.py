@@ -350,16 +350,16 @@ def pose_error(pt, Rt, p, R, e, position_only):
 @jit()
 def _factor_solve(A, g, dq, dof):
     """Solve A dq = g for symmetric positive definite A (dof x dof, lower triangle used, overwritten by its
-    Cholesky factor). Returns False when A is not positive definite."""
+    Cholesky factor with the reciprocals of its diagonal on the diagonal). Returns False when A is not
+    positive definite."""
     for j in range(dof):
         s = A[j, j]
         for k in range(j):
             s -= A[j, k] * A[j, k]
         if not s > 0.0:
             return False
-        d = math.sqrt(s)
-        A[j, j] = d
-        inv = 1.0 / d
+        inv = 1.0 / math.sqrt(s)
+        A[j, j] = inv
         for i in range(j + 1, dof):
             s = A[i, j]
             for k in range(j):
@@ -369,12 +369,12 @@ def _factor_solve(A, g, dq, dof):
         s = g[i]
         for k in range(i):
             s -= A[i, k] * dq[k]
-        dq[i] = s / A[i, i]
+        dq[i] = s * A[i, i]
     for i in range(dof - 1, -1, -1):  # L^T dq = y
         s = dq[i]
         for k in range(i + 1, dof):
             s -= A[k, i] * dq[k]
-        dq[i] = s / A[i, i]
+        dq[i] = s * A[i, i]
     return True
 
 
@@ -390,16 +390,23 @@ def lm_step(J, e, dof, damp, A, A0, g, dq, q, lo, hi, free):
     which needs damp <= 0 at a singularity). A0 keeps the full system for the re-solves.
     """
     nblocked = 0
+    e0 = e[0]
+    e1 = e[1]
+    e2 = e[2]
+    e3 = e[3]
+    e4 = e[4]
+    e5 = e[5]
     for i in range(dof):
-        s = 0.0
-        for k in range(6):
-            s += J[k, i] * e[k]
-        g[i] = s
+        c0 = J[0, i]
+        c1 = J[1, i]
+        c2 = J[2, i]
+        c3 = J[3, i]
+        c4 = J[4, i]
+        c5 = J[5, i]
+        g[i] = c0 * e0 + c1 * e1 + c2 * e2 + c3 * e3 + c4 * e4 + c5 * e5
         for j in range(i + 1):
-            s = 0.0
-            for k in range(6):
-                s += J[k, i] * J[k, j]
-            A0[i, j] = s
+            A0[i, j] = c0 * J[0, j] + c1 * J[1, j] + c2 * J[2, j] + c3 * J[3, j] + c4 * J[4, j] + c5 * J[5, j]
+    for i in range(dof):
         A0[i, i] += damp
         if (g[i] < 0.0 and q[i] <= lo[i] + 1e-12) or (g[i] > 0.0 and q[i] >= hi[i] - 1e-12):
             free[i] = 0.0
@@ -409,7 +416,10 @@ def lm_step(J, e, dof, damp, A, A0, g, dq, q, lo, hi, free):
     for _ in range(dof + 1):
         # the system with the held joints as identity rows and a zero right-hand side
         for i in range(dof):
-            if free[i] == 0.0:
+            if nblocked == 0:
+                for j in range(i + 1):
+                    A[i, j] = A0[i, j]
+            elif free[i] == 0.0:
                 for j in range(i):
                     A[i, j] = 0.0
                 A[i, i] = 1.0
@@ -424,6 +434,7 @@ def lm_step(J, e, dof, damp, A, A0, g, dq, q, lo, hi, free):
             if free[i] != 0.0 and ((dq[i] < 0.0 and q[i] <= lo[i] + 1e-12) or (dq[i] > 0.0 and q[i] >= hi[i] - 1e-12)):
                 free[i] = 0.0
                 blocked = True
+                nblocked += 1
         if not blocked:
             return True
     return True
