@@ -64,11 +64,13 @@ from .report import FRAME_COLUMNS, HISTORY_COLUMNS, TRIAL_COLUMNS, csv_line
 
 DEFAULT_N = 200
 QUICK_N = 20
-DEFAULT_TIMEOUT = 10.0  # [s] per solve
+DEFAULT_TIMEOUT = 30.0  # [s] per solve: generous, a loaded machine must not turn slow solves into timeouts
 DEFAULT_MAX_ITERS = 200
 HISTORY_TRIALS = 10  # histories are kept for trials 0..HISTORY_TRIALS-1 of each combination
+FRAME_TRIALS = 1000  # frames.csv keeps the frames of trajectory trials 0..FRAME_TRIALS-1
 HARD_LIMIT_GRACE = 1.0  # [s] a solve is killed at timeout + max(grace, timeout) after it started
 UNIT_MAX = 25  # trials per unit handed to a worker
+TRIAL_CACHE = 4000  # trials a worker keeps, so the next solver on the robot does not draw them again
 FLUSH_EVERY = 0.5  # [s] journal flush period
 RECALIBRATE_EVERY = 5.0  # [s] a worker recalibrates between units after this long
 CALIBRATION = {"robot": "panda", "calls": 300, "repeats": 7, "configurations": 16, "damping": 0.05}
@@ -430,8 +432,9 @@ def run_trajectory_trial(ctx: _Context, combo: Combo, trial, cfg: RunConfig, cal
         rot_max = max(rot_max, chk["rot_err"])
         viol_max = max(viol_max, chk["limit_violation"])
         manip_min = min(manip_min, chk["manipulability"])
-        frows.append([combo.robot, combo.solver, combo.suite, trial.index, k, chk["pos_err"], chk["rot_err"], dq,
-                      chk["manipulability"]])
+        if trial.index < FRAME_TRIALS:
+            frows.append([combo.robot, combo.solver, combo.suite, trial.index, k, chk["pos_err"], chk["rot_err"], dq,
+                          chk["manipulability"]])
         q = chk["q"].copy()
     row = _row(combo, trial, success=ok, status=status, iterations=iters, pos_err=pos_max, rot_err=rot_max,
                max_dq_norm=step_max, min_manipulability=manip_min, limit_violation=viol_max, error=note,
@@ -465,6 +468,7 @@ def _worker_main(conn, cfg_dict: dict, modules: list[str]) -> None:
     cache: OrderedDict = OrderedDict()
     warmed: set = set()
     robots_cache: dict = {}
+    trials: OrderedDict = OrderedDict()  # (robot, suite, index) -> Trial: every solver gets the same trials
     while True:
         try:
             task = conn.recv()
@@ -497,7 +501,12 @@ def _worker_main(conn, cfg_dict: dict, modules: list[str]) -> None:
             while pending:
                 idx = pending[0]
                 conn.send(("start", idx))
-                trial = suites.trial(combo.suite, robot, idx, cfg.seed, cfg.start)
+                tkey = (combo.robot, combo.suite, idx)
+                trial = trials.get(tkey)
+                if trial is None:
+                    trial = trials[tkey] = suites.trial(combo.suite, robot, idx, cfg.seed, cfg.start)
+                    if len(trials) > TRIAL_CACHE:
+                        trials.popitem(last=False)
                 if ctx.solver is None:
                     row, h, f = _row(combo, trial, error=ctx.error), [], []
                 else:
@@ -672,18 +681,44 @@ def _now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
 
-def _units(combos, cfg, journal: Journal | None, workers: int):
-    """Work units (combo, [indices]) of the trials not yet in the journal."""
-    size = max(1, min(UNIT_MAX, math.ceil(cfg.n / max(1, 2 * workers))))
-    units = deque()
-    remaining = 0
-    for c in combos:
-        done = journal.done(c.index) if journal else set()
-        todo = [i for i in range(cfg.n) if i not in done]
-        remaining += len(todo)
-        for k in range(0, len(todo), size):
-            units.append((c, todo[k:k + size]))
-    return units, remaining
+class _Units:
+    """The work units (combo, [indices]) of the trials not yet in the journal, made lazily.
+
+    Only the current combination's indices are held, so memory stays bounded whatever n;
+    units given back (a worker was lost) are handed out first.
+    """
+
+    def __init__(self, combos, cfg: RunConfig, journal: Journal | None, workers: int):
+        self.size = max(1, min(UNIT_MAX, math.ceil(cfg.n / max(1, 2 * workers))))
+        self.cfg = cfg
+        self.journal = journal
+        self.combos = combos
+        self.back: deque = deque()
+        self.remaining = sum(cfg.n - len(self._done(c)) for c in combos)
+        self._gen = self._make()
+        self._next = next(self._gen, None)
+
+    def _done(self, c) -> set:
+        return self.journal.done(c.index) if self.journal else set()
+
+    def _make(self):
+        for c in self.combos:
+            done = self._done(c)
+            todo = [i for i in range(self.cfg.n) if i not in done]
+            for k in range(0, len(todo), self.size):
+                yield c, todo[k:k + self.size]
+
+    def __bool__(self) -> bool:
+        return bool(self.back) or self._next is not None
+
+    def popleft(self):
+        if self.back:
+            return self.back.popleft()
+        item, self._next = self._next, next(self._gen, None)
+        return item
+
+    def appendleft(self, item) -> None:
+        self.back.appendleft(item)
 
 
 def run(cfg: RunConfig, out, *, resume: bool = False, progress: bool = True) -> RunOutcome:
@@ -733,7 +768,8 @@ def run(cfg: RunConfig, out, *, resume: bool = False, progress: bool = True) -> 
     journal = Journal(out)
     if resume:
         journal.recover()
-    units, remaining = _units(combos, cfg, journal, cfg.workers)
+    units = _Units(combos, cfg, journal, cfg.workers)
+    remaining = units.remaining
     modules = sorted({solvers.get_class(c.solver).__module__ for c in combos} | set(load_plugins()))
     modules = [m for m in modules if m != "__main__"]
     bar = _Progress(remaining, enabled=progress)
@@ -821,13 +857,13 @@ def _record_calibration(meta: dict, session: int, wid: int, cal: dict) -> None:
         cal_meta["call_floor"] = timing.DESCRIPTION
 
 
-def _schedule(cfg: RunConfig, units: deque, journal: Journal, meta: dict, meta_path: Path, modules, bar) -> None:
+def _schedule(cfg: RunConfig, units: _Units, journal: Journal, meta: dict, meta_path: Path, modules, bar) -> None:
     """Hand the units to worker processes, replace dead or hung workers, journal the rows."""
     if not units:
         return
     ctx = mp.get_context("spawn")
     cfg_dict = cfg.to_dict()
-    nworkers = min(cfg.workers, len(units))
+    nworkers = min(cfg.workers, units.remaining)
     next_wid = 0
     workers: list[_Worker] = []
     start_failures = 0
