@@ -190,3 +190,14 @@ def test_bad_env_arguments_raise_project_errors():
     with pytest.raises(InputError) as e:
         ReachEnv("panda", max_steps=0)
     assert str(e.value) == "max_steps must be a positive integer, got 0"
+
+
+def test_readme_gymnasium_example_runs(capsys):
+    """The README's Gymnasium example runs as written and reaches the target."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    block = text.split("The reach task is a Gymnasium environment:", 1)[1].split("```python", 1)[1].split("```", 1)[0]
+    exec(compile(block, "README.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert "'success': True" in out
