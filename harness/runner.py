@@ -98,7 +98,7 @@ class RunConfig:
         max_iters: iteration cap passed to every solve.
         timeout: per-solve time budget [s].
         workers: worker processes.
-        batch: ``--batch`` (the batched fast path; recorded, wired by the speed work).
+        batch: ``--batch`` (the batched fast path): refused until the speed work wires it in.
         executor: "local".
         history_trials: trials per combination whose iteration histories are kept.
     """
@@ -139,6 +139,9 @@ class RunConfig:
             raise UnknownNameError("executor", self.executor, EXECUTORS)
         if self.executor != "local":
             raise RunError(f"--executor {self.executor} is not implemented yet; use --executor local")
+        if self.batch:
+            raise RunError("--batch is not wired into the runner yet; run without it (ikbench bench times the "
+                           "batched fast path)")
         for key in ("robots", "solvers", "suites"):
             if not getattr(self, key):
                 raise InputError(f"no {key} to run")
