@@ -128,22 +128,24 @@ def test_unreachable_target_is_never_a_success(name, robot):
 # --- success-rate floors -------------------------------------------------------------------------
 # Reachable targets: FK of uniform random configurations within the limits (seed 12345), solved from
 # the home pose at 1e-4 m / 1e-3 rad with max_iters=200; success by an independent FK re-check.
-# Floors sit a little below the rates measured on commit of this test (the measured count in the
-# comment). Slow solvers (ccd, and the methods that fail by running to max_iters) use the first N
-# of the same targets to keep this file near 60 s on a 2-core machine; N is given per entry.
+# Floors sit a little below the rates measured when this test was written (the measured count in
+# the comment): 3 points below for N >= 100, 5 for N = 20, 0.99 where all succeeded. To keep this
+# file under a minute on a shared 2-core machine, the slow solvers on the 6- and 7-DoF arms use the
+# first N of the same targets: ccd N = 20 (up to 200 sweeps of 7 joints each), and pinv, nullspace,
+# alt-jacobian and sdls N = 100 (their failures run to max_iters); everything else N = 200.
 TARGETS_SEED = 12345
 FLOORS = {
     # (solver, robot): (N targets, floor on the success rate)
-    ('alt-jacobian', 'iiwa7'): (200, 0.86),  # measured 178/200
-    ('alt-jacobian', 'panda'): (200, 0.72),  # measured 150/200
+    ('alt-jacobian', 'iiwa7'): (100, 0.86),  # measured 89/100
+    ('alt-jacobian', 'panda'): (100, 0.72),  # measured 75/100
     ('alt-jacobian', 'planar2'): (200, 0.65),  # measured 138/200
     ('alt-jacobian', 'planar3'): (200, 0.88),  # measured 183/200
-    ('alt-jacobian', 'ur5e'): (200, 0.64),  # measured 134/200
+    ('alt-jacobian', 'ur5e'): (100, 0.60),  # measured 63/100
     ('analytic', 'planar2'): (200, 0.99),  # measured 200/200
     ('ccd', 'iiwa7'): (20, 0.35),  # measured 8/20
     ('ccd', 'panda'): (20, 0.35),  # measured 8/20
-    ('ccd', 'planar2'): (200, 0.82),  # measured 171/200
-    ('ccd', 'planar3'): (200, 0.74),  # measured 154/200
+    ('ccd', 'planar2'): (200, 0.86),  # measured 179/200
+    ('ccd', 'planar3'): (200, 0.74),  # measured 155/200
     ('ccd', 'ur5e'): (20, 0.54),  # measured 12/20
     ('dls', 'iiwa7'): (200, 0.88),  # measured 183/200
     ('dls', 'panda'): (200, 0.65),  # measured 138/200
@@ -172,16 +174,16 @@ FLOORS = {
     ('lm-fast', 'planar2'): (200, 0.99),  # measured 200/200
     ('lm-fast', 'planar3'): (200, 0.99),  # measured 200/200
     ('lm-fast', 'ur5e'): (200, 0.99),  # measured 200/200
-    ('nullspace', 'iiwa7'): (200, 0.86),  # measured 178/200
-    ('nullspace', 'panda'): (200, 0.62),  # measured 131/200
+    ('nullspace', 'iiwa7'): (100, 0.88),  # measured 91/100
+    ('nullspace', 'panda'): (100, 0.61),  # measured 64/100
     ('nullspace', 'planar2'): (200, 0.84),  # measured 174/200
     ('nullspace', 'planar3'): (200, 0.81),  # measured 168/200
-    ('nullspace', 'ur5e'): (200, 0.56),  # measured 120/200
-    ('pinv', 'iiwa7'): (200, 0.87),  # measured 181/200
-    ('pinv', 'panda'): (200, 0.68),  # measured 143/200
+    ('nullspace', 'ur5e'): (100, 0.59),  # measured 62/100
+    ('pinv', 'iiwa7'): (100, 0.89),  # measured 92/100
+    ('pinv', 'panda'): (100, 0.70),  # measured 73/100
     ('pinv', 'planar2'): (200, 0.84),  # measured 174/200
     ('pinv', 'planar3'): (200, 0.81),  # measured 169/200
-    ('pinv', 'ur5e'): (200, 0.56),  # measured 120/200
+    ('pinv', 'ur5e'): (100, 0.59),  # measured 62/100
     ('qp', 'iiwa7'): (200, 0.92),  # measured 191/200
     ('qp', 'panda'): (200, 0.78),  # measured 163/200
     ('qp', 'planar2'): (200, 0.89),  # measured 185/200
@@ -192,11 +194,11 @@ FLOORS = {
     ('restarts', 'planar2'): (200, 0.99),  # measured 200/200
     ('restarts', 'planar3'): (200, 0.99),  # measured 200/200
     ('restarts', 'ur5e'): (200, 0.99),  # measured 200/200
-    ('sdls', 'iiwa7'): (200, 0.88),  # measured 182/200
-    ('sdls', 'panda'): (200, 0.68),  # measured 143/200
+    ('sdls', 'iiwa7'): (100, 0.88),  # measured 91/100
+    ('sdls', 'panda'): (100, 0.71),  # measured 74/100
     ('sdls', 'planar2'): (200, 0.83),  # measured 173/200
     ('sdls', 'planar3'): (200, 0.89),  # measured 184/200
-    ('sdls', 'ur5e'): (200, 0.71),  # measured 148/200
+    ('sdls', 'ur5e'): (100, 0.71),  # measured 74/100
 }
 
 
