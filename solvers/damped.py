@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from robots.errors import InputError
 from robots.spatial import so3_log
 
 from .base import (LIMIT_MODES, DifferentialSolver, Param, full_turn_hinges, one_of, positive, register,
@@ -45,7 +46,8 @@ class SDLS(DifferentialSolver):
 
     name = "sdls"
     description = "selectively damped least squares (Buss & Kim 2005), per singular direction step bounds"
-    PARAMS = {"gamma_max": Param(math.pi / 4, positive, "> 0", "largest joint change per step [rad] (Buss & Kim: pi/4)")}
+    PARAMS = {"gamma_max": Param(math.pi / 4, positive, "> 0",
+                                 "largest joint change per step [rad] (Buss & Kim: pi/4)")}
 
     def reset(self, kin, target, q0):
         m = len(kin.task_rows)
@@ -102,7 +104,6 @@ class DLSAdaptive(DifferentialSolver):
 
     def validate(self):
         if self.method == "singular-value" and not self.lambda_max < self.epsilon:
-            from robots.errors import InputError
             raise InputError(f"solver {self.name!r}: lambda_max={self.lambda_max!r} must be below "
                              f"epsilon={self.epsilon!r} for the singular-value method")
 
@@ -146,10 +147,6 @@ Panda and UR5e targets. The safeguard (reject a step that does not lower E) keep
 bias stable."""
 
 
-def _weight_ok(x) -> bool:
-    return positive(x)
-
-
 class _Stuck:
     """The configuration at which the LM safeguard found no descent step (NaN when none)."""
 
@@ -171,16 +168,21 @@ class LM(DifferentialSolver):
     W_E = diag(1, 1, 1, r, r, r) (r = ``rot_weight``; the position rows only for position tasks),
     E = 1/2 e^T W_E e the weighted squared error, and
 
-    * ``variant="sugihara"``: W_N = (E + w_bar) I, w_bar = ``bias`` (default 1e-5, see ``LM_BIAS``). Far from the goal
-      E dominates and the step is a short gradient step (|dq| <= |W_E^1/2 e| |W_E^1/2| / (2 sqrt(E + w_bar)));
-      near it E -> 0 and the step tends to damped Gauss-Newton with the small fixed damping w_bar,
-      which keeps it bounded at singular configurations.
+    * ``variant="sugihara"``: W_N = (E + w_bar) I, w_bar = ``bias`` (default 1e-5, see ``LM_BIAS``).
+      Far from the goal E dominates and the step is a short gradient step; near it E -> 0 and the
+      step tends to Gauss-Newton damped by the small w_bar, which keeps it bounded at singular
+      configurations. With W_E = I, |dq| <= |e| / (2 sqrt(E + w_bar)).
     * ``variant="chan"``: W_N = k E I (Chan & Lawrence 1988), k = ``chan_k``; no floor.
 
-    Joint limits (``limits="clamp"``): a joint that sits at a limit and whose step would push it
-    further out is taken out of the step (its column removed and the system solved again), so the
-    other joints carry the motion instead of being scaled down by the clamp. This is what keeps LM
-    converging on the Panda, whose fourth and sixth joints have one-sided ranges.
+    Safeguard (``safeguard=True``, default): a step that does not lower E (one FK at the trial
+    point, after the step-size limit and the limits) is rejected and retried with 10x the damping,
+    up to SAFEGUARD_TRIES times; if none lowers E, q is a (limit-constrained) local minimum and the
+    step is zero. So E never rises from one iteration to the next.
+
+    Joint limits: ``limits="wrap"`` (default) moves a full-turn hinge by whole turns instead of
+    stopping it (see :class:`DifferentialSolver`); a joint that sits at a limit and whose step would
+    push it further out is taken out of the step (its column removed, the system solved again), so
+    the other joints carry the motion instead of the clamp cutting it.
     """
 
     name = "lm"
@@ -189,7 +191,7 @@ class LM(DifferentialSolver):
         "variant": Param("sugihara", one_of(*LM_VARIANTS), " or ".join(LM_VARIANTS), "the damping law"),
         "bias": Param(LM_BIAS, positive, "> 0", "w_bar of W_N = (E + w_bar) I (sugihara)"),
         "chan_k": Param(1.0, positive, "> 0", "k of W_N = k E I (chan)"),
-        "rot_weight": Param(1.0, _weight_ok, "> 0", "weight of the rotation rows in W_E [m^2/rad^2]"),
+        "rot_weight": Param(1.0, positive, "> 0", "weight of the rotation rows in W_E [m^2/rad^2]"),
         "limits": Param("wrap", one_of(*LIMIT_MODES), " or ".join(LIMIT_MODES),
                         "joint-limit handling (wrap: full-turn hinges by whole turns, then clamp)"),
         "safeguard": Param(True, lambda x: isinstance(x, bool), "True or False",

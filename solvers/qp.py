@@ -40,7 +40,8 @@ class QP(DifferentialSolver):
     name = "qp"
     description = "velocity QP (DAQP) with joint and velocity limits as hard constraints"
     PARAMS = {
-        "dt": Param(0.25, positive_or_inf, "> 0 (inf to disable)", "time step turning velocity limits into step bounds [s]"),
+        "dt": Param(0.25, positive_or_inf, "> 0 (inf to disable)",
+                    "time step turning velocity limits into step bounds [s]"),
         "bias": Param(1e-5, positive, "> 0", "w_bar of the damping mu = E + w_bar"),
         "rot_weight": Param(1.0, positive, "> 0", "weight of the rotation rows in W_E [m^2/rad^2]"),
     }

@@ -56,10 +56,12 @@ class Restarts(Solver):
                        "the solver to restart"),
         "inner_params": Param(None, lambda x: x is None or isinstance(x, dict), "None or a dict of the inner "
                               "solver's parameters", "parameters passed to the inner solver"),
-        "count": Param(RESTARTS_COUNT, _count_ok, "an integer >= 0", "largest number of restarts after the first attempt"),
+        "count": Param(RESTARTS_COUNT, _count_ok, "an integer >= 0",
+                       "largest number of restarts after the first attempt"),
         "attempt_iters": Param(ATTEMPT_ITERS, positive_int, "an integer > 0",
                                "iteration cap of one attempt (at most max_iters)"),
-        "time_budget": Param(math.inf, positive_or_inf, "> 0 [s] (inf for none)", "wall-time budget of the whole search [s]"),
+        "time_budget": Param(math.inf, positive_or_inf, "> 0 [s] (inf for none)",
+                             "wall-time budget of the whole search [s]"),
     }
 
     def validate(self):
