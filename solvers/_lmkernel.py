@@ -12,8 +12,8 @@ Packed model (from :class:`robots.Chain`, see :func:`solvers.fast.pack_chain`):
 * ``MI`` int64: ``[L, dof, type_0, qindex_0, ..., type_{L-1}, qindex_{L-1}]`` with type 0 fixed,
   1 hinge, 2 slide, 3 hinge about the link's own z axis through its origin (a shortcut).
 * ``MF`` float64: per link ``LINK`` = 19 values (pos 3, R 9 row-major, axis 3, anchor 3, q0), then
-  the site's pos (3) and R (9), the limits lo (dof) and hi (dof), the 6 task-row weights, and a
-  position-only flag.
+  the site's pos (3) and R (9), the limits lo (dof) and hi (dof), the 6 task-row weights, a
+  position-only flag, and per joint the period 2 pi of a hinge whose range spans a full turn (else 0).
 
 Nothing in the iteration allocates: a solve takes its work arrays from one buffer allocated
 when it starts.
@@ -491,9 +491,10 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
 
     Per iteration: FK, Jacobian and error at q; converged when pos_err <= tol_pos and rot_err <= tol_rot;
     else the Sugihara-damped step (J^T W J + (lambda E + wbar) I) dq = J^T W e with E = e^T W e / 2,
-    |dq| scaled to <= max_step, q <- clamp(q + dq) to the limits. A search restarts from a uniform random
-    configuration after search_iters iterations, or after `stall` iterations in a row without lowering its
-    best E by 1%. Budget: max_iters iterations in total, max_restarts restarts, and the deadline
+    |dq| scaled to <= max_step, q <- q + dq kept in the limits: a hinge whose range spans at least a full
+    turn wraps by 2 pi (the same pose), any other joint stops at its limit (see lm_step for the joints held
+    there). A search restarts from a uniform random configuration after search_iters iterations, or after
+    `stall` iterations in a row in which its best E did not fall below `progress` times the previous best. Budget: max_iters iterations in total, max_restarts restarts, and the deadline
     (perf_counter_ns; 0 = none, checked every 8 iterations).
 
     Writes the best-found configuration of the converged search, or the lowest-E q seen, to q_out; info
@@ -507,6 +508,7 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
     hi = MF[so + dof: so + 2 * dof]
     w = MF[so + 2 * dof: so + 2 * dof + 6]
     position_only = MF[so + 2 * dof + 6] != 0.0
+    per = MF[so + 2 * dof + 7: so + 3 * dof + 7]
     full = w[0] == 1.0 and w[1] == 1.0 and w[2] == 1.0 and w[3] == 1.0 and w[4] == 1.0 and w[5] == 1.0
     tol_pos = cfg[C_TOL_POS]
     tol_rot = cfg[C_TOL_ROT]
@@ -624,7 +626,13 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
         if record:
             hist[it, 2] = n
         for i in range(dof):
-            q[i] = min(hi[i], max(lo[i], q[i] + dq[i]))
+            v = q[i] + dq[i]
+            if v > hi[i]:
+                # a hinge whose range spans a full turn wraps (same pose, inside the limits); others stop
+                v = v - per[i] * math.ceil((v - hi[i]) / per[i]) if per[i] > 0.0 else hi[i]
+            elif v < lo[i]:
+                v = v + per[i] * math.ceil((lo[i] - v) / per[i]) if per[i] > 0.0 else lo[i]
+            q[i] = v
         it += 1
         search_it += 1
     for i in range(dof):

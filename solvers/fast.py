@@ -82,7 +82,7 @@ def pack_chain(chain, joint_limits, task_rows, position_only: bool, shortcuts: b
     dof = chain.dof
     MI = np.zeros(2 + 2 * L, dtype=np.int64)
     MI[0], MI[1] = L, dof
-    MF = np.zeros(_lmkernel.LINK * L + 12 + 2 * dof + 7)
+    MF = np.zeros(_lmkernel.LINK * L + 12 + 3 * dof + 7)
     for l, link in enumerate(chain.links):
         kind = _KIND[link.joint]
         if (shortcuts and kind == _lmkernel.HINGE and np.array_equal(link.axis, (0.0, 0.0, 1.0))
@@ -108,6 +108,10 @@ def pack_chain(chain, joint_limits, task_rows, position_only: bool, shortcuts: b
         w[3:] = 0.0
     MF[s + 12 + 2 * dof:s + 18 + 2 * dof] = w
     MF[s + 18 + 2 * dof] = 1.0 if position_only else 0.0
+    for link in chain.links:  # hinges whose range spans a full turn may wrap by 2 pi
+        i = link.qindex
+        if link.joint == HINGE and lim[i, 1] - lim[i, 0] >= 2.0 * np.pi:
+            MF[s + 19 + 2 * dof + i] = 2.0 * np.pi
     MF.setflags(write=False)
     MI.setflags(write=False)
     return Packed(MF, MI, dof)
@@ -160,9 +164,11 @@ class FastLM(Solver):
     """Levenberg-Marquardt with Sugihara's error-dependent damping and random restarts, compiled whole.
 
     Iteration: (J^T W J + (lambda E + wbar) I) dq = J^T W e with E = e^T W e / 2 (W selects the task
-    rows), |dq| <= max_step, then q <- clamp(q + dq, limits). Joints on a limit that the step would push
-    further out are held (an active set, see :func:`solvers._lmkernel.lm_step`), so every iterate and
-    the answer lie within the limits and convergence is declared only there. A search is abandoned for a
+    rows), |dq| <= max_step, then q <- q + dq kept within the limits: a hinge whose range spans a full
+    turn (UR5e's +-2 pi) wraps by 2 pi, which is the same pose; any other joint stops at its limit, and a
+    joint on a limit that the step would push further out is held (an active set, see
+    :func:`solvers._lmkernel.lm_step`). So every iterate and the answer lie within the limits and
+    convergence is declared only there. A search is abandoned for a
     uniform random configuration (drawn from ``seed``) after ``search_iters`` iterations, or after
     ``stall`` iterations in a row in which its best E did not fall below ``progress`` times the previous
     best. ``max_iters`` caps the iterations over all searches (a restart costs an FK evaluation, not an

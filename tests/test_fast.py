@@ -374,3 +374,19 @@ def test_bench_recheck_rejects_limit_violations_and_misses(kins):
     out = q.copy()
     out[3] = kin.joint_limits[3, 1] + 0.01
     assert not recheck(kin, robots.Pose(*kin.fk(out)), out, TOL_POS, TOL_ROT)
+
+
+def test_full_turn_hinge_wraps_instead_of_stopping_at_its_limit(kins):
+    """UR5e's shoulder pan spans +-2 pi: a target 0.2 rad past the upper limit is reached in one search by
+    wrapping to q - 2 pi, inside the limits; a panda joint (less than a turn) cannot wrap and stays inside."""
+    kin = kins["ur5e"]
+    q0 = kin.home.copy()
+    q0[0] = kin.joint_limits[0, 1] - 0.01
+    beyond = q0.copy()
+    beyond[0] += 0.2
+    target = robots.Pose(*kin.robot.chain().fk(beyond))
+    r = solvers.make("lm-fast", restarts=0).solve(kin, target, q0, TOL_POS, TOL_ROT, 100, seed=0)
+    assert r.success and r.restarts == 0 and mujoco_ok(kin, target, r.q)
+    assert r.q[0] == pytest.approx(beyond[0] - 2 * np.pi, abs=1e-4)
+    pk = fast.packed_for(kins["panda"])
+    assert not np.any(pk.MF[-7:])  # no panda joint has a period
