@@ -244,6 +244,10 @@ def cmd_run(args) -> int:
     except KeyboardInterrupt:
         print(f"ikbench: interrupted; continue with: ikbench run --resume {out}", file=sys.stderr)
         return 130
+    except OSError as e:  # a full disk or a directory removed under the run: say so in one line
+        where = e.filename or out
+        raise RunError(f"cannot write {where}: {e.strerror or e}; once fixed, continue with "
+                       f"ikbench run --resume {out}") from None
     for s in res.skipped:
         print(f"note: skipped {s['solver']} on {s['robot']}: {s['reason']}", file=sys.stderr)
     if res.already_complete:
