@@ -208,7 +208,7 @@ class FastLM(Solver):
         cfg[self._K.C_PROGRESS] = self.progress
         cfg.setflags(write=False)
         self._cfg0 = cfg
-        self._cfg_key, self._cfg_last = None, None
+        self._cfg_cache = (None, None)
 
     @classmethod
     def available(cls) -> tuple[bool, str]:
@@ -219,8 +219,9 @@ class FastLM(Solver):
 
     def _cfg(self, tol_pos, tol_rot, max_iters, deadline_ns):
         key = (tol_pos, tol_rot, max_iters, deadline_ns)
-        if key == self._cfg_key:  # the common case: the same settings as the last solve
-            return self._cfg_last
+        cached = self._cfg_cache  # one attribute read: safe when threads share the solver
+        if key == cached[0]:  # the common case: the same settings as the last solve
+            return cached[1]
         if not (positive(tol_pos) and positive(tol_rot)):
             raise InputError(f"tolerances must be > 0, got tol_pos={tol_pos!r}, tol_rot={tol_rot!r}")
         if not nonnegative_int(max_iters):
@@ -234,7 +235,7 @@ class FastLM(Solver):
         cfg[K.C_MAX_ITERS] = max_iters
         cfg[K.C_DEADLINE] = 0.0 if deadline_ns is None else max(1.0, float(deadline_ns))
         cfg.setflags(write=False)
-        self._cfg_key, self._cfg_last = key, cfg
+        self._cfg_cache = (key, cfg)
         return cfg
 
     def solve(self, kin, target: Pose, q0, tol_pos: float = 1e-4, tol_rot: float = 1e-3,
