@@ -19,30 +19,38 @@ same seed gives the same targets, so unchanged deterministic code gives d = 0 ex
 
 **Speed.** The time basis is, in order of preference:
 
-1. ``time_floor_norm``, when both runs have trials.csv and a calibration in run.json: the
-   smallest time per iteration (``time_per_iter_s``) over the group's trials with at
-   least one iteration, divided by one call of the calibration workload at the run's
-   fastest (run.json ``calibration.call_floor_s``, see harness/timing.py). It reads "one
-   iteration of this solver on this robot costs k FK+Jacobian+6x6-solve calls".
-2. ``time_norm_median``, when every compared group of both runs has it.
-3. ``time_median_s``.
+1. ``time_floor_norm``, when both runs have trials.csv and a calibration in run.json. Per
+   trial, ``time_per_iter_s`` (trials with at least one iteration) divided by one call of
+   the calibration workload at the run's fastest (run.json ``calibration.call_floor_s``,
+   harness/timing.py): "one iteration costs k FK+Jacobian+6x6-solve calls". The group's
+   ``time_floor_norm`` is the smallest over its trials. The ratio r compared with the
+   threshold pairs the runs by trial: trials are cut into blocks of ``FLOOR_BLOCK`` (20)
+   consecutive indices, the same seed giving the same targets the same indices; in each
+   block r_b = (smallest NEW value) / (smallest BASE value) over the trials present in
+   both; r = median over the blocks of r_b.
+2. ``time_norm_median`` (r = NEW / BASE), when every compared group of both runs has it.
+3. ``time_median_s`` (r = NEW / BASE).
 
-With r = value_new / value_base on that basis, the group is **slower** when
-r > max_slowdown (a ratio, default 1.25). Why a floor and not a median: the noise of a
-shared machine only ever adds time (preemptions, a busy host behind the virtual CPU,
-which inflates CPU-time clocks too), and it comes in windows of about a second that can
-slow a whole group of trials. The minimum over the many iterations of a group is the
-cost of an undisturbed iteration, and the calibration's minimum is that of an
-undisturbed calibration call, so their ratio is stable while any median swings with the
-load. Measured here (2 cores, load average 4-9 from other jobs, 4 groups x 200 trials,
-6 pairs of reruns of unchanged code): time_floor_norm ratios 0.90..1.10, against
-0.4..4.1 for time_norm_median and time_median_s. The default 1.25 sits near the
-geometric middle of 1.0 (unchanged) and 1.5 (a 50% slowdown): sqrt(1.5) = 1.22. What a
-floor cannot see: a slowdown that only hits some targets, or a cost per solve rather
-than per iteration; medians and p95 are shown for those, and more iterations show in
-``iters median`` (deterministic for a given seed; gate on it with ``ikbench gate``). A
-floor needs many iterations per group to find a quiet moment: with 20 trials of a few
-iterations each (``--quick``) it is as noisy as a median, so gate timing on n >= 200.
+The group is **slower** when r > max_slowdown (a ratio, default 1.25). Why floors and not
+medians: the noise of a shared machine only ever adds time (preemptions, a busy host
+behind the virtual CPU, which inflates CPU-time clocks too), and it comes in windows of
+about a second that slow a whole run of consecutive trials. The fastest iteration of a
+block is the cost of an undisturbed iteration, and the calibration's fastest call that
+of an undisturbed workload call, so their ratio stays put while any median swings with
+the load. Why paired blocks and not one floor per group: a solver's iterations may cost
+more on some targets than on others (lm's stuck searches iterate cheaper), and a single
+floor then depends on whether those few targets met a quiet moment; pairing the same
+targets and taking the median over blocks removes that. Measured on this 2-core machine
+under load average 4-9 from other jobs (9 reruns of unchanged code, 36 pairs, 4 groups
+of 200 trials per solver): r in 0.87..1.14 for dls and 0.80..1.29 for lm, against
+0.4..4.1 for ratios of time_norm_median or time_median_s. The default 1.25 sits near the
+geometric middle of 1.0 (unchanged) and 1.5 (a 50% slowdown): sqrt(1.5) = 1.22.
+
+What floors cannot see: a slowdown that hits only some targets, or a cost per solve
+rather than per iteration; medians and p95 are shown for those, and more iterations show
+in ``iters med`` (deterministic for a given seed: gate on it). A floor needs many
+iterations per group to find quiet moments: with 20 trials of a few iterations each
+(``--quick``) it is as noisy as a median, so gate timing on n = 200.
 
 A group's verdict is ``ok``, or ``REGRESSION`` with the reasons; groups in only one of
 the runs are listed and not judged. Exit status: 1 if any group regressed, else 0;
@@ -67,6 +75,7 @@ SUMMARY_COLUMNS = (
 KEY_COLUMNS = ("robot", "solver", "suite")
 NUMERIC_COLUMNS = tuple(c for c in SUMMARY_COLUMNS if c not in KEY_COLUMNS)
 FLOOR_METRIC = "time_floor_norm"  # derived from trials.csv and run.json (see the module docstring)
+FLOOR_BLOCK = 20  # trials per block of the paired floor ratio
 METRICS = NUMERIC_COLUMNS + (FLOOR_METRIC,)
 # Arguments of `ikbench run` that change what a success is: runs that differ in them are not comparable.
 TOLERANCE_ARGS = ("tol_pos", "tol_rot", "strict")
@@ -91,6 +100,7 @@ class Run:
     rows: dict[tuple[str, str, str], dict[str, float | None]]
     meta: dict = field(default_factory=dict)
     has_floor: bool = False  # trials.csv and a calibration in run.json: time_floor_norm computed
+    per_iter: dict = field(default_factory=dict)  # key -> {trial: time_per_iter_s / call_floor_s}
 
     @property
     def suites(self) -> set[str]:
@@ -169,12 +179,14 @@ def load_run(path: str | Path, label: str) -> Run:
             raise RunError(f"{label} {run_json}: not valid JSON: {e}") from None
         if not isinstance(meta, dict):
             raise RunError(f"{label} {run_json}: not a JSON object")
-    floors = time_floors(summary.parent / "trials.csv", label)
+    per_trial = trial_times(summary.parent / "trials.csv", label)
     unit = calibration_call_s(meta)
+    has_floor = per_trial is not None and unit is not None
+    per_iter = {k: {t: v / unit for t, v in d.items()} for k, d in per_trial.items()} if has_floor else {}
     for key, values in rows.items():
-        f = floors.get(key) if floors is not None and unit is not None else None
-        values[FLOOR_METRIC] = None if f is None else f / unit
-    return Run(label, summary, rows, meta, floors is not None and unit is not None)
+        d = per_iter.get(key)
+        values[FLOOR_METRIC] = min(d.values()) if d else None
+    return Run(label, summary, rows, meta, has_floor, per_iter)
 
 
 def calibration_call_s(meta: dict) -> float | None:
@@ -186,16 +198,16 @@ def calibration_call_s(meta: dict) -> float | None:
     return float(low)
 
 
-def time_floors(trials: Path, label: str) -> dict[tuple[str, str, str], float] | None:
-    """Per group, the smallest time_per_iter_s over its trials with at least one iteration [s]; None without trials.csv.
+def trial_times(trials: Path, label: str) -> dict[tuple[str, str, str], dict[int, float]] | None:
+    """Per group, trial -> time_per_iter_s [s] of its trials with at least one iteration; None without trials.csv.
 
     Raises:
         RunError: a trials.csv without the columns this needs, or a cell that is not a number.
     """
     if not trials.is_file():
         return None
-    need = ("robot", "solver", "suite", "iterations", "time_per_iter_s")
-    out: dict[tuple[str, str, str], float] = {}
+    need = ("robot", "solver", "suite", "trial", "iterations", "time_per_iter_s")
+    out: dict[tuple[str, str, str], dict[int, float]] = {}
     try:
         with open(trials, newline="") as f:
             reader = csv.DictReader(f)
@@ -207,17 +219,37 @@ def time_floors(trials: Path, label: str) -> dict[tuple[str, str, str], float] |
                 if not it or not tpi:
                     continue
                 try:
-                    it_n, tpi_s = float(it), float(tpi)
+                    trial, it_n, tpi_s = int(r["trial"]), float(it), float(tpi)
                 except ValueError:
-                    raise RunError(f"{label} {trials} line {lineno}: iterations={it!r}, time_per_iter_s={tpi!r} "
-                                   "must be numbers") from None
+                    raise RunError(f"{label} {trials} line {lineno}: trial={r['trial']!r}, iterations={it!r}, "
+                                   f"time_per_iter_s={tpi!r} must be numbers") from None
                 if it_n >= 1 and math.isfinite(tpi_s) and tpi_s > 0:
-                    key = (r["robot"], r["solver"], r["suite"])
-                    if key not in out or tpi_s < out[key]:
-                        out[key] = tpi_s
+                    out.setdefault((r["robot"], r["solver"], r["suite"]), {})[trial] = tpi_s
     except (OSError, UnicodeDecodeError, csv.Error) as e:
         raise RunError(f"{label} {trials}: cannot read: {e}") from None
     return out
+
+
+def paired_floor_ratio(base: dict[int, float], new: dict[int, float], block: int = FLOOR_BLOCK) -> float | None:
+    """Median over blocks of ``block`` consecutive trial indices of min(new) / min(base) in the block.
+
+    Only trials present in both are used (the same seed gives the same trial the same index),
+    so a block holds the same targets on both sides and a target with cheaper iterations than
+    the rest cannot make one side look faster. None when no trial is shared.
+    """
+    blocks: dict[int, list[float]] = {}
+    for t, b in base.items():
+        n = new.get(t)
+        if n is None:
+            continue
+        lo = blocks.setdefault(t // block, [math.inf, math.inf])
+        lo[0] = min(lo[0], b)
+        lo[1] = min(lo[1], n)
+    if not blocks:
+        return None
+    ratios = sorted(n / b for b, n in blocks.values())
+    m = len(ratios)
+    return ratios[m // 2] if m % 2 else 0.5 * (ratios[m // 2 - 1] + ratios[m // 2])
 
 
 def newcombe_drop_interval(p_b: float, lo_b: float, hi_b: float,
@@ -301,6 +333,19 @@ def check_comparable(base: Run, new: Run) -> None:
         raise RunError(f"no robot x solver x suite in common between {base.label} and {new.label}")
 
 
+def time_ratio(base: Run, new: Run, key: tuple[str, str, str]) -> float | None:
+    """NEW's time floor over BASE's for one group, paired by blocks of trials (:func:`paired_floor_ratio`).
+
+    The per-trial times are already divided by each run's calibration call floor, so this
+    is machine-independent. None when either run lacks trials.csv or calibration, or the
+    group has no trial with iterations in both.
+    """
+    a, b = base.per_iter.get(key), new.per_iter.get(key)
+    if not a or not b:
+        return None
+    return paired_floor_ratio(a, b)
+
+
 def compare(base: Run, new: Run, max_slowdown: float = DEFAULT_MAX_SLOWDOWN,
             max_success_drop: float = DEFAULT_MAX_SUCCESS_DROP) -> Comparison:
     """Compare two runs group by group with the rules of this module's docstring.
@@ -341,7 +386,10 @@ def compare(base: Run, new: Run, max_slowdown: float = DEFAULT_MAX_SLOWDOWN,
                 if interval[0] > max_success_drop:
                     reasons.append(f"success -{drop_pp:.1f} pp (95% interval of the drop "
                                    f"{interval[0]:.1f}..{interval[1]:.1f} > {max_success_drop:g})")
-        r = _ratio(n[basis], b[basis])
+        if basis == FLOOR_METRIC:
+            r = time_ratio(base, new, key)
+        else:
+            r = _ratio(n[basis], b[basis])
         if r is not None and r > max_slowdown:
             reasons.append(f"time x{r:.2f} > {max_slowdown:g}")
         groups.append(GroupComparison(key, b, n, basis, drop_pp, interval, r,
@@ -393,7 +441,8 @@ def format_table(c: Comparison) -> str:
             f"{_num(_get(b, 'time_norm_median'), '.4g')} -> {_num(_get(n, 'time_norm_median'), '.4g')}",
             _num(_ratio(_get(n, "time_norm_median"), _get(b, "time_norm_median")), ".2f"),
             f"{_num(_get(b, FLOOR_METRIC), '.4g')} -> {_num(_get(n, FLOOR_METRIC), '.4g')}",
-            _num(_ratio(_get(n, FLOOR_METRIC), _get(b, FLOOR_METRIC)), ".2f"),
+            _num(g.time_ratio if g.basis == FLOOR_METRIC else
+                 _ratio(_get(n, FLOOR_METRIC), _get(b, FLOOR_METRIC)), ".2f"),
             g.verdict))
     widths = [max(len(h), *(len(r[i]) for r in lines)) for i, h in enumerate(head)]
     out = ["  ".join(h.ljust(w) for h, w in zip(head, widths)).rstrip()]

@@ -42,12 +42,14 @@ from pathlib import Path
 
 from robots.errors import RunError, UnknownNameError
 
-from .compare import METRICS, Run, load_run
+from .compare import METRICS, Run, load_run, time_ratio
 from .suites import SUITES
 
 SELECTORS = ("robot", "solver", "suite")
 TOP_KEYS = ("baseline", "rule")
-RULE_KEYS = ("name", "baseline", *SELECTORS, *METRICS)
+RATIO_METRIC = "time_ratio"  # the paired floor ratio of the run against the baseline (harness/compare.py)
+GATE_METRICS = (*METRICS, RATIO_METRIC)
+RULE_KEYS = ("name", "baseline", *SELECTORS, *GATE_METRICS)
 OPS = {"<=": operator.le, "<": operator.lt, ">=": operator.ge, ">": operator.gt, "==": operator.eq}
 _BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}
 
@@ -193,14 +195,17 @@ def load_rules(path: str | Path) -> list[Rule]:
         if not isinstance(name, str):
             raise RunError(f"{where}: name must be a string, got {name!r}")
         patterns = {s: _patterns(raw.get(s, "*"), s, where) for s in SELECTORS}
-        checks = tuple((m, parse_condition(raw[m], f"{where}: {m}")) for m in METRICS if m in raw)
+        checks = tuple((m, parse_condition(raw[m], f"{where}: {m}")) for m in GATE_METRICS if m in raw)
         if not checks:
-            raise RunError(f"{where}: no metric to check; give one of {', '.join(METRICS)}")
+            raise RunError(f"{where}: no metric to check; give one of {', '.join(GATE_METRICS)}")
+        if any(m == RATIO_METRIC and c.uses_baseline for m, c in checks):
+            raise RunError(f"{where}: {RATIO_METRIC} is already relative to the baseline; compare it with a number, "
+                           f"e.g. \"<= 1.25\"")
         baseline = None
-        if any(c.uses_baseline for _, c in checks):
+        if any(c.uses_baseline or m == RATIO_METRIC for m, c in checks):
             ref = raw.get("baseline", default_baseline)
             if ref is None:
-                raise RunError(f"{where}: uses 'baseline' but neither the rule nor the file names a baseline run")
+                raise RunError(f"{where}: needs a baseline run but neither the rule nor the file names one")
             baseline = _load_baseline(ref, p.parent, where, cache)
         rules.append(Rule(i, name or f"#{i}", patterns, checks, baseline))
     return rules
@@ -218,6 +223,9 @@ def evaluate(rules: list[Rule], run: Run) -> list[CheckResult]:
             continue
         for key in keys:
             for metric, cond in rule.checks:
+                if metric == RATIO_METRIC:
+                    out.append(_ratio_check(rule, run, key, cond))
+                    continue
                 measured = run.rows[key][metric]
                 base_value = None
                 if cond.uses_baseline:
@@ -240,6 +248,18 @@ def evaluate(rules: list[Rule], run: Run) -> list[CheckResult]:
                 note = f"baseline {base_value:.4g}" if cond.uses_baseline else ""
                 out.append(CheckResult(rule.name, key, metric, measured, cond.text, limit, ok, note))
     return out
+
+
+def _ratio_check(rule: Rule, run: Run, key, cond: Condition) -> CheckResult:
+    if key not in rule.baseline.rows:
+        return CheckResult(rule.name, key, RATIO_METRIC, None, cond.text, None, False, "not in the baseline")
+    limit = cond.limit(None)
+    r = time_ratio(rule.baseline, run, key)
+    if r is None:
+        return CheckResult(rule.name, key, RATIO_METRIC, None, cond.text, limit, False,
+                           "no value: needs trials.csv and calibration.call_floor_s in the run and the baseline")
+    return CheckResult(rule.name, key, RATIO_METRIC, r, cond.text, limit, OPS[cond.op](r, limit),
+                       "paired floor vs baseline")
 
 
 def format_table(results: list[CheckResult]) -> str:

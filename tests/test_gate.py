@@ -142,7 +142,9 @@ def test_an_empty_measured_value_fails(tmp_path, capsys):
     ('[[rule]]\nsuccess_rate = "at least 0.9"\n',
      "rule 1 of {rules}: success_rate = 'at least 0.9' must start with one of <=, <, >=, >, =="),
     ('[[rule]]\ntime_norm_median = "<= 1.25 * baseline"\n',
-     "rule 1 of {rules}: uses 'baseline' but neither the rule nor the file names a baseline run"),
+     "rule 1 of {rules}: needs a baseline run but neither the rule nor the file names one"),
+    ('baseline = "baselines/ref"\n[[rule]]\ntime_ratio = "<= 1.25 * baseline"\n',
+     "rule 1 of {rules}: time_ratio is already relative to the baseline; compare it with a number, e.g. \"<= 1.25\""),
     ('[[rule]]\ntime_norm_median = "<= 1.25 * basline"\n',
      "unknown name 'basline' in rule 1 of {rules}: time_norm_median '<= 1.25 * basline'; known: baseline; "
      "did you mean 'baseline'?"),
@@ -151,7 +153,7 @@ def test_an_empty_measured_value_fails(tmp_path, capsys):
      "'baseline' are allowed"),
     ('[[rule]]\nsolver = "dls"\n', "rule 1 of {rules}: no metric to check; give one of n, success_rate, "
      "success_ci_low, success_ci_high, iters_median, time_median_s, time_p95_s, time_norm_median, pos_err_median, "
-     "rot_err_median, max_dq_norm_p95, limit_violations, time_floor_norm"),
+     "rot_err_median, max_dq_norm_p95, limit_violations, time_floor_norm, time_ratio"),
     ('baseline = "baselines/none"\n[[rule]]\ntime_norm_median = "<= baseline"\n',
      "baseline (rule 1 of {rules}) {dir}/baselines/none: no such file or directory"),
     ('rule = 3\n', "rules {rules}: no [[rule]] tables"),
@@ -179,6 +181,30 @@ def test_invalid_toml_and_a_directory_that_is_not_a_run_exit_2(tmp_path, capsys)
     assert (rc, err) == (2, f"ikbench: error: run {empty}: not an ikbench run (no summary.csv)\n")
     rc, _, err = gate(capsys, tmp_path / "nothing", rules)
     assert (rc, err) == (2, f"ikbench: error: {tmp_path / 'nothing'}: no such directory\n")
+
+
+def test_time_ratio_pairs_the_run_with_the_baseline_and_fails_a_fifty_percent_slowdown(tmp_path, capsys):
+    """time_ratio <= 1.25: 1.5 for the slowed group (FAIL), 1 for the others (pass)."""
+    rules = 'baseline = "baselines/ref"\n[[rule]]\nsuite = "reachable"\ntime_ratio = "<= 1.25"\n'
+    run, path = setup(tmp_path, rules=rules, new_over={KEY: {"slowdown": 1.5}})
+    rc, out, _ = gate(capsys, run, path)
+    assert rc == 1
+    rows = rows_of(out)
+    assert [r[:9] for r in rows if "FAIL" in r] == [["#1", "panda", "dls", "reachable", "time_ratio", "1.5", "<=",
+                                                    "1.25", "1.25"]]
+    assert sum("pass" in r for r in rows) == 3
+
+
+def test_time_ratio_without_trials_fails_with_the_reason(tmp_path, capsys):
+    """A run without trials.csv has no paired floor: FAIL with "no value: needs trials.csv ..."."""
+    rules = 'baseline = "baselines/ref"\n[[rule]]\nrobot = "panda"\nsolver = "dls"\nsuite = "reachable"\n' \
+            'time_ratio = "<= 1.25"\n'
+    run, path = setup(tmp_path, rules=rules)
+    make_run(run, standard_groups(), trials=False)
+    (run / "trials.csv").unlink()
+    rc, out, _ = gate(capsys, run, path)
+    assert rc == 1
+    assert "no value: needs trials.csv and calibration.call_floor_s in the run and the baseline" in out
 
 
 def test_expressions_support_offsets_and_parentheses(tmp_path, capsys):

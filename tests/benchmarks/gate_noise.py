@@ -1,0 +1,91 @@
+"""Do compare and gate stay quiet on unchanged code and catch a 50% slowdown? Count it.
+
+Usage (from the repository root)::
+
+    python tests/benchmarks/gate_noise.py --repeats 10 --slow dls=1.5 --work /tmp/gate-noise
+
+It runs the CI command (``ikbench run`` with ``RUN_ARGS``, the command the committed baseline
+was made with) once as a fresh BASE, then ``--repeats`` times unchanged and ``--repeats``
+times with ``IKBENCH_TEST_SLOWDOWN`` set (the runner then spins inside the timed region of
+that solver until its solve has taken FACTOR times as long). After every run it calls
+``ikbench compare BASE RUN`` and ``ikbench gate RUN --rules results/gates.toml`` and records
+the exit codes and the extreme paired time ratios against BASE (harness.compare.time_ratio). It prints one line per
+run and the tallies: the unchanged runs should exit 0 every time, the slowed runs 1 every
+time. Exit status 0 when they do, 1 otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+from harness.compare import load_run, time_ratio  # noqa: E402
+RUN_ARGS = ["--robots", "panda,ur5e", "--solvers", "dls,lm", "--suites", "reachable,near-singular", "--n", "200",
+            "--seed", "0", "--no-progress"]  # the CI command (.ci/run, results/gates.toml)
+
+
+def _ikbench(*args, env=None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "harness.cli", *args], cwd=ROOT, env=env, capture_output=True,
+                          text=True)
+
+
+def _run(out: Path, slow: str | None) -> float:
+    env = dict(os.environ)
+    env.pop("IKBENCH_TEST_SLOWDOWN", None)
+    if slow:
+        env["IKBENCH_TEST_SLOWDOWN"] = slow
+    t0 = time.perf_counter()
+    p = _ikbench("run", *RUN_ARGS, "--out", str(out), env=env)
+    (out / "histories.csv").unlink(missing_ok=True)
+    if p.returncode != 0:
+        sys.exit(f"ikbench run failed ({p.returncode}): {p.stderr.strip()}")
+    return time.perf_counter() - t0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=10)
+    ap.add_argument("--slow", default="dls=1.5", help="IKBENCH_TEST_SLOWDOWN value for the slowed runs")
+    ap.add_argument("--work", default="/tmp/gate-noise", help="where the runs are written")
+    ap.add_argument("--rules", default="results/gates.toml")
+    ap.add_argument("--reuse", action="store_true", help="judge the runs already in --work instead of making them")
+    a = ap.parse_args(argv)
+    work = Path(a.work)
+    work.mkdir(parents=True, exist_ok=True)
+    slow_solver = a.slow.split("=")[0]
+    print(f"command: ikbench run {' '.join(RUN_ARGS)}; rules {a.rules}; slowed: {a.slow}")
+    if not a.reuse:
+        _run(work / "base", None)
+    tally = {"clean": [0, 0, 0], "slow": [0, 0, 0]}  # runs, compare exit==expected, gate exit==expected
+    for kind, slow, expect in (("clean", None, 0), ("slow", a.slow, 1)):
+        for i in range(a.repeats):
+            out = work / f"{kind}{i}"
+            secs = 0.0 if a.reuse else _run(out, slow)
+            cmp_rc = _ikbench("compare", str(work / "base"), str(out)).returncode
+            gate = _ikbench("gate", str(out), "--rules", a.rules)
+            b_run, o_run = load_run(work / "base", "BASE"), load_run(out, "NEW")
+            ratios = {k: time_ratio(b_run, o_run, k) for k in o_run.rows if k in b_run.rows}
+            others = [r for k, r in ratios.items() if k[1] != slow_solver]
+            slowed = [r for k, r in ratios.items() if k[1] == slow_solver]
+            failed = [ln for ln in gate.stdout.splitlines() if " FAIL" in ln]
+            tally[kind][0] += 1
+            tally[kind][1] += cmp_rc == expect
+            tally[kind][2] += gate.returncode == expect
+            print(f"{kind}{i}: {secs:5.1f} s  compare={cmp_rc} gate={gate.returncode} ({len(failed)} checks failed)  "
+                  f"other solvers' ratio {min(others):.2f}..{max(others):.2f}  "
+                  f"{slow_solver} ratio {min(slowed):.2f}..{max(slowed):.2f}", flush=True)
+    for kind, (n, c, g) in tally.items():
+        want = "exit 0 (clean)" if kind == "clean" else "exit 1 (regression)"
+        print(f"{kind}: compare {c}/{n} and gate {g}/{n} gave {want}")
+    ok = all(c == n and g == n for n, c, g in tally.values())
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
