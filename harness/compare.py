@@ -67,11 +67,8 @@ from pathlib import Path
 
 from robots.errors import RunError
 
-SUMMARY_COLUMNS = (
-    "robot", "solver", "suite", "n", "success_rate", "success_ci_low", "success_ci_high",
-    "iters_median", "time_median_s", "time_p95_s", "time_norm_median", "pos_err_median",
-    "rot_err_median", "max_dq_norm_p95", "limit_violations",
-)
+from .report import SUMMARY_COLUMNS  # DESIGN.md's columns, one definition
+
 KEY_COLUMNS = ("robot", "solver", "suite")
 NUMERIC_COLUMNS = tuple(c for c in SUMMARY_COLUMNS if c not in KEY_COLUMNS)
 FLOOR_METRIC = "time_floor_norm"  # derived from trials.csv and run.json (see the module docstring)
