@@ -72,6 +72,7 @@ HARD_LIMIT_GRACE = 1.0  # [s] a solve is killed at timeout + max(grace, timeout)
 UNIT_MAX = 25  # trials per unit handed to a worker
 TRIAL_CACHE = 4000  # trials a worker keeps, so the next solver on the robot does not draw them again
 FLUSH_EVERY = 0.5  # [s] journal flush period
+LOG_EVERY = 30.0  # [s] between progress lines when stderr is not a terminal
 RECALIBRATE_EVERY = 5.0  # [s] a worker recalibrates between units after this long
 CALIBRATION = {"robot": "panda", "calls": 300, "repeats": 7, "configurations": 16, "damping": 0.05}
 PLUGINS_ENV = "IKBENCH_PLUGINS"
@@ -814,11 +815,18 @@ def _term_to_interrupt(signum, frame):
 
 
 class _Progress:
-    """A rich progress bar with an ETA on stderr (or nothing)."""
+    """Progress with an ETA on stderr: a rich bar on a terminal, else a plain line every LOG_EVERY seconds
+    (CI logs), or nothing."""
 
     def __init__(self, total: int, enabled: bool = True):
         self.p = None
+        self.plain = False
+        self.total, self.done = total, 0
+        self.t0 = self.last = time.monotonic()
         if not enabled or total == 0:
+            return
+        if not sys.stderr.isatty():
+            self.plain = True
             return
         from rich.console import Console
         from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
@@ -832,13 +840,28 @@ class _Progress:
         self.task = self.p.add_task("", total=total)
 
     def advance(self, n: int = 1, text: str | None = None):
+        self.done += n
         if self.p is not None:
             self.p.update(self.task, advance=n, **({"description": text} if text is not None else {}))
+        elif self.plain and time.monotonic() - self.last >= LOG_EVERY:
+            self.last = now = time.monotonic()
+            rate = self.done / max(now - self.t0, 1e-9)
+            eta = (self.total - self.done) / rate if rate > 0 else math.inf
+            print(f"ikbench run: {self.done}/{self.total} trials, {rate:.1f}/s, ETA {_hms(eta)}"
+                  + (f" ({text})" if text else ""), file=sys.stderr, flush=True)
 
     def close(self):
         if self.p is not None:
             self.p.stop()
             self.p = None
+
+
+def _hms(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "?"
+    m, s = divmod(int(seconds), 60)
+    h, m = divmod(m, 60)
+    return f"{h}:{m:02d}:{s:02d}"
 
 
 def _record_calibration(meta: dict, session: int, wid: int, cal: dict) -> None:
