@@ -517,10 +517,15 @@ def _worker_main(conn, cfg_dict: dict, modules: list[str]) -> None:
                     if key not in warmed:
                         warmed.add(key)
                         _warm_up(ctx, trial, cfg)
-                    if combo.suite == "trajectory":
-                        row, h, f = run_trajectory_trial(ctx, combo, trial, cfg, calib_s)
-                    else:
-                        row, h, f = run_point_trial(ctx, combo, trial, cfg, calib_s)
+                    try:
+                        if combo.suite == "trajectory":
+                            row, h, f = run_trajectory_trial(ctx, combo, trial, cfg, calib_s)
+                        else:
+                            row, h, f = run_point_trial(ctx, combo, trial, cfg, calib_s)
+                    except (OSError, EOFError):
+                        raise
+                    except Exception as e:  # a malformed result (no q, a history of the wrong shape)
+                        row, h, f = _row(combo, trial, error=f"solver result unusable: {_one_line(e)}"), [], []
                 conn.send(("row", idx, row, h, f))
                 pending.pop(0)
         except (OSError, EOFError):

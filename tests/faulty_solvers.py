@@ -145,3 +145,12 @@ class Unavailable(DLS):
     @classmethod
     def available(cls):
         return False, "pip install ikbench-test-nothing"
+
+
+@register
+class ReturnsGarbage(_Faulty):
+    name = "fault-garbage"
+    description = "test fault: returns None instead of an IKResult on even seeds"
+
+    def fault(self, kin, q0, deadline_ns):
+        return None

@@ -236,8 +236,8 @@ def test_worker_count_does_not_change_the_results(basic, tmp_path):
 
 # --- faults --------------------------------------------------------------------------------
 
-FAULTS = ("fault-raise", "fault-nan", "fault-hang", "fault-overrun", "fault-die")
-EVERY = {"fault-raise": 2, "fault-nan": 2, "fault-hang": 3, "fault-overrun": 3, "fault-die": 4}
+FAULTS = ("fault-raise", "fault-nan", "fault-garbage", "fault-hang", "fault-overrun", "fault-die")
+EVERY = {"fault-raise": 2, "fault-nan": 2, "fault-garbage": 2, "fault-hang": 3, "fault-overrun": 3, "fault-die": 4}
 N_FAULT = 6
 
 
@@ -262,6 +262,7 @@ def faults(tmp_path_factory):
 EXPECTED = {
     "fault-raise": ("error", "RuntimeError: injected fault"),
     "fault-nan": ("error", "solver returned a non-finite q"),
+    "fault-garbage": ("error", "solver result unusable: AttributeError: 'NoneType' object has no attribute 'q'"),
     "fault-hang": ("timeout", "solve overran --timeout 0.3 s and ignored its deadline; worker killed and replaced"),
     "fault-overrun": ("timeout", "per-solve time budget exceeded"),
     "fault-die": ("error", "worker process died (killed by signal SIGKILL) while running this trial"),
