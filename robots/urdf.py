@@ -39,7 +39,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .chain import FIXED, HINGE, SLIDE
+from .chain import FIXED, HINGE
 from .errors import ModelError
 from .spatial import quat_to_matrix
 
