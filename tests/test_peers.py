@@ -29,9 +29,9 @@ PEERS = ("pybullet", "ikpy", "mink", "pink", "rtb-lm")
 HINTS = {
     "pybullet": "pip install pybullet",
     "ikpy": "pip install 'ikbench[peers]'",
-    "mink": "pip install 'ikbench[peers]'  (mink[daqp])",
-    "pink": "pip install 'ikbench[peers]'  (pin, pin-pink)",
-    "rtb-lm": "pip install 'ikbench[peers]'  (roboticstoolbox-python)",
+    "mink": "pip install 'ikbench[peers]'",
+    "pink": "pip install 'ikbench[peers]'",
+    "rtb-lm": "pip install 'ikbench[peers]'",
 }
 
 

@@ -56,7 +56,6 @@ class MinkIK(PeerSolver):
     name = "mink"
     description = "mink: differential IK as a QP per step (daqp) on the MJCF, limits as constraints"
     MODULES = ("mink", "daqp")
-    HINT = "pip install 'ikbench[peers]'  (mink[daqp])"
     PARAMS = {
         "damping": Param(1e-2, positive, "> 0", "Levenberg-Marquardt damping of the QP's Hessian"),
     }

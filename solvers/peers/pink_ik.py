@@ -60,7 +60,6 @@ class PinkIK(PeerSolver):
     name = "pink"
     description = "pink: differential IK as a QP per step (daqp) on the URDF via pinocchio"
     MODULES = ("pinocchio", "pink", "daqp")
-    HINT = "pip install 'ikbench[peers]'  (pin, pin-pink)"
     PARAMS = {
         "damping": Param(1e-2, positive, "> 0", "Levenberg-Marquardt damping of the QP's Hessian"),
     }

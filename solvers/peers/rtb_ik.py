@@ -61,7 +61,6 @@ class RtbLM(PeerSolver):
     name = "rtb-lm"
     description = "Robotics Toolbox ik_LM (C++ Levenberg-Marquardt, Chan) on the URDF, with restarts"
     MODULES = ("roboticstoolbox", "spatialmath")
-    HINT = "pip install 'ikbench[peers]'  (roboticstoolbox-python)"
     PARAMS = {
         "ilimit": Param(30, positive_int, "a positive int", "iterations per search (rtb's ilimit)"),
         "slimit": Param(None, lambda x: x is None or positive_int(x), "a positive int or None",
