@@ -60,6 +60,7 @@ else:
         return buf[0] * 1000000000 + buf[1]
 
 LINK = 19  # floats per link in MF
+RESTART_MARGIN = 0.2  # fraction of a joint's range that restarts avoid at each end (see solve_one)
 FIXED, HINGE, SLIDE, HINGE_Z = 0, 1, 2, 3  # HINGE_Z: a hinge about the link's z axis through its origin
 # status codes, indices into solvers.STATUSES
 ST_CONVERGED, ST_MAX_ITERS, ST_SINGULAR, ST_UNREACHABLE, ST_ERROR, ST_TIMEOUT = 0, 1, 2, 3, 4, 5
@@ -493,7 +494,8 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
     else the Sugihara-damped step (J^T W J + (lambda E + wbar) I) dq = J^T W e with E = e^T W e / 2,
     |dq| scaled to <= max_step, q <- q + dq kept in the limits: a hinge whose range spans at least a full
     turn wraps by 2 pi (the same pose), any other joint stops at its limit (see lm_step for the joints held
-    there). A search restarts from a uniform random configuration after search_iters iterations, or after
+    there). A search restarts from a random configuration (uniform in the middle 60% of each range, every
+    4th restart in the whole range) after search_iters iterations, or after
     `stall` iterations in a row in which its best E did not fall below `progress` times the previous best. Budget: max_iters iterations in total, max_restarts restarts, and the deadline
     (perf_counter_ns; 0 = none, checked every 8 iterations).
 
@@ -596,8 +598,11 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
             if restarts >= max_restarts:
                 break
             restarts += 1
+            # restarts draw from the middle 60% of each range, which fewer searches leave through a
+            # limit; every 4th from the whole range, so starts next to the limits are never ruled out
+            m = 0.0 if restarts % 4 == 0 else RESTART_MARGIN
             for i in range(dof):
-                q[i] = lo[i] + (hi[i] - lo[i]) * rng_uniform(rng)
+                q[i] = lo[i] + (hi[i] - lo[i]) * (m + (1.0 - 2.0 * m) * rng_uniform(rng))
             search_it = 0
             search_best = math.inf
             since_better = 0

@@ -168,18 +168,22 @@ class FastLM(Solver):
     turn (UR5e's +-2 pi) wraps by 2 pi, which is the same pose; any other joint stops at its limit, and a
     joint on a limit that the step would push further out is held (an active set, see
     :func:`solvers._lmkernel.lm_step`). So every iterate and the answer lie within the limits and
-    convergence is declared only there. A search is abandoned for a
-    uniform random configuration (drawn from ``seed``) after ``search_iters`` iterations, or after
-    ``stall`` iterations in a row in which its best E did not fall below ``progress`` times the previous
-    best. ``max_iters`` caps the iterations over all searches (a restart costs an FK evaluation, not an
-    iteration); ``restarts`` caps the searches after the first; ``deadline_ns`` stops the solve.
-    ``solve_batch`` runs B solves over every core; solve b there equals ``solve(..., seed=seed + b)``.
+    convergence is declared only there.
+
+    Restarts: a search is abandoned after ``search_iters`` iterations, or after ``stall`` iterations in a
+    row in which its best E did not fall below ``progress`` times its previous best. The next one starts
+    from a random configuration drawn from ``seed`` (uniform in the middle 60% of each joint's range,
+    which fewer searches leave through a limit; every 4th restart in the whole range). ``max_iters`` caps
+    the iterations over all searches (a restart costs an FK evaluation, not an iteration); ``restarts``
+    caps the searches after the first; ``deadline_ns`` stops the solve. On failure the lowest-E q found
+    is returned. ``solve_batch`` runs B solves over every core; solve b there equals
+    ``solve(..., seed=seed + b)``.
     """
 
     name = "lm-fast"
     family = "compiled"
-    description = ("compiled Levenberg-Marquardt (Sugihara damping, limits clamped) with in-kernel seeded "
-                   "random restarts; one numba call per solve or batch, numpy fallback")
+    description = ("compiled Levenberg-Marquardt (Sugihara damping, limits by active set and 2 pi wrap) with "
+                   "seeded in-kernel restarts; one numba call per solve or batch, interpreted fallback")
     PARAMS = {
         "damping": Param(0.1, positive, "> 0", "lambda: the error-dependent damping lambda E"),
         "wbar": Param(1e-6, positive, "> 0", "wbar: the constant damping that keeps the system definite"),
