@@ -26,6 +26,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 from harness.compare import load_run, time_ratio  # noqa: E402
+from harness.gate import evaluate, load_rules  # noqa: E402
 RUN_ARGS = ["--robots", "panda,ur5e", "--solvers", "dls,lm", "--suites", "reachable,near-singular", "--n", "200",
             "--seed", "0", "--no-progress"]  # the CI command (.ci/run, results/gates.toml)
 
@@ -63,27 +64,37 @@ def main(argv=None) -> int:
     if not a.reuse:
         _run(work / "base", None)
     tally = {"clean": [0, 0, 0], "slow": [0, 0, 0]}  # runs, compare exit==expected, gate exit==expected
+    alarms = 0  # groups or solvers flagged that were not slowed
     for kind, slow, expect in (("clean", None, 0), ("slow", a.slow, 1)):
         for i in range(a.repeats):
             out = work / f"{kind}{i}"
             secs = 0.0 if a.reuse else _run(out, slow)
-            cmp_rc = _ikbench("compare", str(work / "base"), str(out)).returncode
+            cmp = _ikbench("compare", str(work / "base"), str(out))
+            cmp_rc = cmp.returncode
+            flagged = sorted({"/".join(ln.split()[:3]) for ln in cmp.stdout.splitlines() if "REGRESSION" in ln})
             gate = _ikbench("gate", str(out), "--rules", a.rules)
+            checks = evaluate(load_rules(ROOT / a.rules), load_run(out, "run"))
             b_run, o_run = load_run(work / "base", "BASE"), load_run(out, "NEW")
             ratios = {k: time_ratio(b_run, o_run, k) for k in o_run.rows if k in b_run.rows}
             others = [r for k, r in ratios.items() if k[1] != slow_solver]
             slowed = [r for k, r in ratios.items() if k[1] == slow_solver]
-            failed = [ln for ln in gate.stdout.splitlines() if " FAIL" in ln]
+            failed = [c for c in checks if not c.passed]
+            gate_solvers = sorted({c.key[1] if c.key else "?" for c in failed})
+            false_alarms = [f for f in flagged if f.split("/")[1] != slow_solver or not slow] + \
+                [s for s in gate_solvers if s != slow_solver or not slow]
             tally[kind][0] += 1
             tally[kind][1] += cmp_rc == expect
             tally[kind][2] += gate.returncode == expect
-            print(f"{kind}{i}: {secs:5.1f} s  compare={cmp_rc} gate={gate.returncode} ({len(failed)} checks failed)  "
+            alarms += len(false_alarms)
+            print(f"{kind}{i}: {secs:5.1f} s  compare={cmp_rc} ({len(flagged)} groups) gate={gate.returncode} "
+                  f"({len(failed)} checks failed{', on ' + ','.join(gate_solvers) if gate_solvers else ''})  "
                   f"other solvers' ratio {min(others):.2f}..{max(others):.2f}  "
                   f"{slow_solver} ratio {min(slowed):.2f}..{max(slowed):.2f}", flush=True)
     for kind, (n, c, g) in tally.items():
         want = "exit 0 (clean)" if kind == "clean" else "exit 1 (regression)"
         print(f"{kind}: compare {c}/{n} and gate {g}/{n} gave {want}")
-    ok = all(c == n and g == n for n, c, g in tally.values())
+    print(f"groups or solvers flagged that were not slowed: {alarms}")
+    ok = alarms == 0 and all(c == n and g == n for n, c, g in tally.values())
     return 0 if ok else 1
 
 
