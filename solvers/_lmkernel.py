@@ -548,6 +548,7 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
             info[I_STATUS] = -1  # bad input: the caller raises
             return
         q[i] = min(hi[i], max(lo[i], q0[i]))
+        best_q[i] = q[i]
     best_E = math.inf
     best_pe = math.inf
     best_re = math.inf
