@@ -145,8 +145,21 @@ def time_batch(solver, kin, check_kin, trials, opts) -> dict:
     elapsed = (time.perf_counter_ns() - t0) * 1e-9
     gc.enable()
     ok = np.array([recheck(check_kin, t, q, opts["tol_pos"], opts["tol_rot"]) for t, q in zip(targets, batch.q)])
+    threads = _threads()
+    one_rate = math.nan
+    if threads > 1:  # the same batch on one thread: how well the cores scale
+        import numba
+        numba.set_num_threads(1)
+        try:
+            gc.disable()
+            t0 = time.perf_counter_ns()
+            solver.solve_batch(kin, (P, R), Q0, *args, seed=seed)
+            one_rate = len(trials) / ((time.perf_counter_ns() - t0) * 1e-9)
+        finally:
+            gc.enable()
+            numba.set_num_threads(threads)
     return {"n": len(trials), "seconds": elapsed, "rate": len(trials) / elapsed, "success": float(ok.mean()),
-            "agree": float((ok == batch.success).mean()), "threads": _threads(),
+            "agree": float((ok == batch.success).mean()), "threads": threads, "one_thread_rate": one_rate,
             "stack_us": stack_s / len(trials) * 1e6, "iters_mean": float(batch.iterations.mean())}
 
 
@@ -242,7 +255,8 @@ def run(robot_names, solver_names=None, out=sys.stdout, **kw) -> dict:
             btrials = suites.make("reachable", robot, opts["batch_n"], seed=opts["seed"])
             batch = time_batch(solvers.make(FAST), robot.kinematics(), robot.kinematics(), btrials, opts)
             p(f"{rname:<8} {FAST + ' batch':<16} {batch['n']:>6} {100 * batch['success']:>7.2f}% "
-              f"{batch['rate']:>10.0f}  one solve_batch call on (P, R) arrays, {batch['threads']} threads, "
+              f"{batch['rate']:>10.0f}  one solve_batch call on (P, R) arrays, {batch['threads']} threads "
+              f"({batch['one_thread_rate']:.0f}/s on 1), "
               f"{batch['seconds']:.3f} s, {batch['iters_mean']:.1f} iterations mean; solver verdict = re-check on "
               f"{100 * batch['agree']:.2f}%; Pose list -> arrays {batch['stack_us']:.2f} us/target apart")
         results["robots"][rname] = {"lines": lines, "batch": batch}
