@@ -340,3 +340,16 @@ def test_journal_recovery_cuts_a_torn_last_line(tmp_path):
     j.recover()
     assert j.done(0) == {0, 1}
     assert j.path(0, "trials").read_text().endswith("\n")
+
+
+def test_work_units_are_made_lazily_for_any_n():
+    """With n = 1,000,000 the units are generated one combination at a time (bounded memory), lost ones first."""
+    cfg = runner.RunConfig(robots=("planar2",), solvers=("dls",), suites=("reachable", "unreachable"), n=10**6)
+    combos = [runner.Combo(0, "planar2", "dls", "reachable"), runner.Combo(1, "planar2", "dls", "unreachable")]
+    units = runner._Units(combos, cfg, None, workers=2)
+    assert units.remaining == 2 * 10**6
+    c, idx = units.popleft()
+    assert c.index == 0 and idx == list(range(runner.UNIT_MAX))
+    units.appendleft((combos[1], [7, 8]))
+    assert units.popleft() == (combos[1], [7, 8])
+    assert units.popleft()[1][0] == runner.UNIT_MAX
