@@ -595,7 +595,10 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
             since_better = 0
         else:
             since_better += 1
-        if search_it >= search_iters or since_better >= stall_n:
+        # a search within 10x of the tolerances is not abandoned for slow progress (near a singularity
+        # the last digits come linearly), only at its iteration cap
+        near = pe <= 10.0 * tol_pos and re <= 10.0 * tol_rot
+        if search_it >= search_iters or (since_better >= stall_n and not near):
             if restarts >= max_restarts:
                 break
             restarts += 1
