@@ -95,9 +95,11 @@ class BatchResult:
         return (self[i] for i in range(len(self)))
 
     @classmethod
-    def from_results(cls, results, time_s: float = 0.0) -> "BatchResult":
-        """Stack a list of IKResult."""
-        return cls(q=np.array([r.q for r in results], dtype=float).reshape(len(results), -1),
+    def from_results(cls, results, time_s: float = 0.0, dof: int | None = None) -> "BatchResult":
+        """Stack a list of IKResult (``dof`` shapes q when the list is empty)."""
+        q = (np.array([r.q for r in results], dtype=float) if results
+             else np.zeros((0, 0 if dof is None else dof)))
+        return cls(q=q,
                    success=np.array([r.success for r in results], dtype=bool),
                    iterations=np.array([r.iterations for r in results], dtype=np.int64),
                    pos_err=np.array([r.pos_err for r in results], dtype=float),
@@ -239,7 +241,7 @@ class Solver:
         results = [self.solve(kin, Pose(P[b], R[b]), Q0[b], tol_pos, tol_rot, max_iters,
                               seed=None if seed is None else seed + b, record=False, deadline_ns=deadline_ns)
                    for b in range(P.shape[0])]
-        return BatchResult.from_results(results, (time.perf_counter_ns() - t0) * 1e-9)
+        return BatchResult.from_results(results, (time.perf_counter_ns() - t0) * 1e-9, Q0.shape[1])
 
     def __repr__(self):
         args = ", ".join(f"{k}={v!r}" for k, v in self.params.items())

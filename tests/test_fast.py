@@ -390,3 +390,11 @@ def test_full_turn_hinge_wraps_instead_of_stopping_at_its_limit(kins):
     assert r.q[0] == pytest.approx(beyond[0] - 2 * np.pi, abs=1e-4)
     pk = fast.packed_for(kins["panda"])
     assert not np.any(pk.MF[-7:])  # no panda joint has a period
+
+
+def test_empty_batch_gives_an_empty_result(kins):
+    """B = 0 targets: an empty BatchResult with q of shape (0, dof), from lm-fast and from the base loop."""
+    kin = kins["panda"]
+    for solver in (solvers.make("lm-fast"), solvers.make("dls")):
+        batch = solver.solve_batch(kin, [], np.zeros((0, 7)))
+        assert len(batch) == 0 and batch.q.shape == (0, 7) and list(batch) == []
