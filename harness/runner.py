@@ -454,68 +454,74 @@ def _warm_up(ctx: _Context, trial, cfg: RunConfig) -> None:
         pass
 
 
-def _worker_main(conn, cfg_dict: dict, modules: list[str]) -> None:
-    """A worker process: calibrate, then run the units the parent sends until it sends None."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
-    try:
-        load_plugins(modules)
-        cfg = RunConfig.from_dict(cfg_dict)
-        cal = calibrate()
-        conn.send(("ready", cal))
-    except BaseException as e:  # noqa: BLE001
-        try:
-            conn.send(("fatal", _one_line(e)))
-        finally:
-            return
-    calib_s = cal["median_s"]
-    calib_at = time.monotonic()
-    cache: OrderedDict = OrderedDict()
-    warmed: set = set()
-    robots_cache: dict = {}
-    trials: OrderedDict = OrderedDict()  # (robot, suite, index) -> Trial: every solver gets the same trials
-    while True:
-        try:
-            task = conn.recv()
-        except EOFError:
-            return
-        if task is None:
-            return
-        if time.monotonic() - calib_at > RECALIBRATE_EVERY:
-            # Recalibrate between units: the load of a shared machine drifts, and time_norm
-            # divides each trial by the workload timed nearest to it.
-            cal = calibrate()
-            calib_s, calib_at = cal["median_s"], time.monotonic()
-            try:
-                conn.send(("calib", cal))
-            except OSError:
-                return
-        combo = Combo(*task["combo"])
+class WorkerState:
+    """One worker's state for a run, shared by the executors: what it builds once and reuses.
+
+    A local worker process holds one, and so does every Dask worker (harness/dask_executor.py).
+    It imports the plugin modules, times the calibration workload, and keeps per robot x solver
+    the robot, the solver and their kinematics (the last 16 pairs), and the trials drawn (every
+    solver on a robot gets the same ones, drawn once).
+
+    Args:
+        cfg: the run's configuration.
+        modules: modules to import first (the plugins and the solvers' modules).
+    """
+
+    def __init__(self, cfg: RunConfig, modules=()):
+        load_plugins(list(modules))
+        self.cfg = cfg
+        self.calibration = calibrate()
+        self.calib_at = time.monotonic()
+        self.cache: OrderedDict = OrderedDict()
+        self.warmed: set = set()
+        self.robots: dict = {}
+        self.trials: OrderedDict = OrderedDict()  # (robot, suite, index) -> Trial
+
+    def recalibrate_if_due(self) -> dict | None:
+        """Between units: recalibrate when RECALIBRATE_EVERY has passed (the load of a shared machine
+        drifts, and time_norm divides each trial by the workload timed nearest to it). The new
+        calibration, or None."""
+        if time.monotonic() - self.calib_at <= RECALIBRATE_EVERY:
+            return None
+        self.calibration = calibrate()
+        self.calib_at = time.monotonic()
+        return self.calibration
+
+    def run_unit(self, combo: Combo, indices, send, tick=None) -> None:
+        """Run trials ``indices`` of ``combo`` in order, reporting each through ``send(message)``.
+
+        Messages: ``("start", idx)`` before a trial, ``("row", idx, row, history rows, frame rows)``
+        after it, and ``("lost", idx, text)`` for every trial left when the harness itself fails.
+        ``tick()`` is called before every solve (the local parent's hard time limit counts from it).
+        OSError and EOFError (from ``send``: the parent is gone) propagate.
+        """
+        cfg = self.cfg
+        calib_s = self.calibration["median_s"]
         key = (combo.robot, combo.solver)
-        pending = list(task["indices"])
+        pending = list(indices)
         try:
-            ctx = cache.get(key)
+            ctx = self.cache.get(key)
             if ctx is None:
-                ctx = _Context(combo.robot, combo.solver)
-                ctx.tick = lambda: conn.send(("tick",))
-                cache[key] = ctx
-                if len(cache) > 16:
-                    cache.popitem(last=False)
-            cache.move_to_end(key)
-            robot = robots_cache.setdefault(combo.robot, ctx.robot)
+                ctx = self.cache[key] = _Context(combo.robot, combo.solver)
+                if len(self.cache) > 16:
+                    self.cache.popitem(last=False)
+            self.cache.move_to_end(key)
+            ctx.tick = tick or _no_tick
+            robot = self.robots.setdefault(combo.robot, ctx.robot)
             while pending:
                 idx = pending[0]
-                conn.send(("start", idx))
+                send(("start", idx))
                 tkey = (combo.robot, combo.suite, idx)
-                trial = trials.get(tkey)
+                trial = self.trials.get(tkey)
                 if trial is None:
-                    trial = trials[tkey] = suites.trial(combo.suite, robot, idx, cfg.seed, cfg.start)
-                    if len(trials) > TRIAL_CACHE:
-                        trials.popitem(last=False)
+                    trial = self.trials[tkey] = suites.trial(combo.suite, robot, idx, cfg.seed, cfg.start)
+                    if len(self.trials) > TRIAL_CACHE:
+                        self.trials.popitem(last=False)
                 if ctx.solver is None:
                     row, h, f = _row(combo, trial, error=ctx.error), [], []
                 else:
-                    if key not in warmed:
-                        warmed.add(key)
+                    if key not in self.warmed:
+                        self.warmed.add(key)
                         _warm_up(ctx, trial, cfg)
                     try:
                         if combo.suite == "trajectory":
@@ -526,15 +532,46 @@ def _worker_main(conn, cfg_dict: dict, modules: list[str]) -> None:
                         raise
                     except Exception as e:  # a malformed result (no q, a history of the wrong shape)
                         row, h, f = _row(combo, trial, error=f"solver result unusable: {_one_line(e)}"), [], []
-                conn.send(("row", idx, row, h, f))
+                send(("row", idx, row, h, f))
                 pending.pop(0)
         except (OSError, EOFError):
-            return  # the parent is gone
+            raise  # the parent is gone
         except Exception as e:  # a fault of the harness itself: the unit's remaining trials record it
             msg = f"harness error: {_one_line(e)}"
             for idx in pending:
-                conn.send(("lost", idx, msg))
-        conn.send(("done",))
+                send(("lost", idx, msg))
+
+
+def _worker_main(conn, cfg_dict: dict, modules: list[str]) -> None:
+    """A local worker process: calibrate, then run the units the parent sends until it sends None."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
+    try:
+        state = WorkerState(RunConfig.from_dict(cfg_dict), modules)
+        conn.send(("ready", state.calibration))
+    except BaseException as e:  # noqa: BLE001
+        try:
+            conn.send(("fatal", _one_line(e)))
+        finally:
+            return
+
+    def tick():
+        conn.send(("tick",))
+
+    while True:
+        try:
+            task = conn.recv()
+        except EOFError:
+            return
+        if task is None:
+            return
+        try:
+            cal = state.recalibrate_if_due()
+            if cal is not None:
+                conn.send(("calib", cal))
+            state.run_unit(Combo(*task["combo"]), task["indices"], conn.send, tick)
+            conn.send(("done",))
+        except (OSError, EOFError):
+            return  # the parent is gone
 
 
 # --- the journal ------------------------------------------------------------------------------
