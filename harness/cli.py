@@ -192,7 +192,8 @@ def run_config(args):
         tol_rot=args.tol_rot if args.tol_rot is not None else tol_rot,
         strict=bool(args.strict), max_iters=args.max_iters or runner.DEFAULT_MAX_ITERS,
         timeout=args.timeout if args.timeout is not None else runner.DEFAULT_TIMEOUT,
-        workers=args.workers or (os.cpu_count() or 1), batch=bool(args.batch), executor=args.executor or "local")
+        workers=args.workers or (os.cpu_count() or 1), batch=bool(args.batch), executor=args.executor or "local",
+        scheduler=args.scheduler)
     out = Path(args.out) if args.out else _default_out()
     return cfg, out
 

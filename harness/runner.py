@@ -100,7 +100,8 @@ class RunConfig:
         timeout: per-solve time budget [s].
         workers: worker processes.
         batch: ``--batch`` (the batched fast path): refused until the speed work wires it in.
-        executor: "local".
+        executor: "local" (worker processes here) or "dask" (harness/dask_executor.py).
+        scheduler: the Dask scheduler address (None: ``$DASK_SCHEDULER_ADDRESS``, else a LocalCluster).
         history_trials: trials per combination whose iteration histories are kept.
     """
 
@@ -118,6 +119,7 @@ class RunConfig:
     workers: int = 1
     batch: bool = False
     executor: str = "local"
+    scheduler: str | None = None
     history_trials: int = HISTORY_TRIALS
 
     def __post_init__(self):
@@ -138,8 +140,12 @@ class RunConfig:
             suites.check_suite(s)
         if self.executor not in EXECUTORS:
             raise UnknownNameError("executor", self.executor, EXECUTORS)
-        if self.executor != "local":
-            raise RunError(f"--executor {self.executor} is not implemented yet; use --executor local")
+        if self.scheduler is not None and self.executor != "dask":
+            raise InputError("--scheduler needs --executor dask")
+        if self.executor == "dask":
+            from . import dask_executor
+
+            dask_executor.require()
         if self.batch:
             raise RunError("--batch is not wired into the runner yet; run without it (ikbench bench times the "
                            "batched fast path)")
@@ -161,9 +167,10 @@ class RunConfig:
         return cls(**kw)
 
     def result_args(self) -> dict:
-        """The arguments the trials depend on (everything but the worker count)."""
+        """The arguments the trials depend on (everything but the worker count and the executor)."""
         d = self.to_dict()
-        d.pop("workers")
+        for key in ("workers", "executor", "scheduler"):
+            d.pop(key)
         return d
 
 
@@ -708,7 +715,7 @@ def _cpu_model() -> str:
 
 
 PACKAGES = ("ikbench", "mujoco", "numpy", "gymnasium", "pandas", "rich", "pybullet", "daqp", "ikpy", "mink",
-            "pin", "pin-pink", "roboticstoolbox-python", "scipy")
+            "pin", "pin-pink", "roboticstoolbox-python", "scipy", "dask", "distributed")
 
 
 def _versions() -> dict:
@@ -771,8 +778,22 @@ def run(cfg: RunConfig, out, *, resume: bool = False, progress: bool = True) -> 
     """Run (or, with ``resume``, continue) the benchmark into directory ``out``.
 
     Raises:
-        RunError: ``out`` is already a run (without ``resume``), or its plan differs on resume.
+        RunError: ``out`` is already a run (without ``resume``), or its plan differs on resume;
+            with ``executor="dask"``, the scheduler cannot be reached (before anything is written).
     """
+    if cfg.executor == "dask":
+        from .dask_executor import DaskExecutor
+
+        executor = DaskExecutor(cfg)  # connects (or starts a LocalCluster) now
+        try:
+            return _run(cfg, out, resume, progress, executor)
+        finally:
+            executor.close()
+    return _run(cfg, out, resume, progress, _schedule)
+
+
+def _run(cfg: RunConfig, out, resume: bool, progress: bool, schedule) -> RunOutcome:
+    """:func:`run` with the executor: ``schedule(cfg, units, journal, meta, meta_path, modules, bar)``."""
     out = Path(out)
     load_plugins()
     test_slowdown = slowdown.factors()  # validated here, in the parent, before anything is written
@@ -824,7 +845,7 @@ def run(cfg: RunConfig, out, *, resume: bool = False, progress: bool = True) -> 
     if hasattr(signal, "SIGTERM") and _is_main_thread():
         old_term = signal.signal(signal.SIGTERM, _term_to_interrupt)
     try:
-        _schedule(cfg, units, journal, meta, meta_path, modules, bar)
+        schedule(cfg, units, journal, meta, meta_path, modules, bar)
     except KeyboardInterrupt as e:
         interrupted = e
     finally:

@@ -103,7 +103,6 @@ BAD = [
     (["run", "--strict", "--tol-pos", "1e-3"],
      "--strict sets the tolerances (1e-5 m, 1e-4 rad); do not combine it with --tol-pos/--tol-rot"),
     (["run", "--quick", "--n", "5"], "--quick sets n=20; do not combine it with --n"),
-    (["run", "--executor", "dask"], "--executor dask is not implemented yet; use --executor local"),
     (["run", "--scheduler", "tcp://localhost:8786"], "--scheduler needs --executor dask"),
     (["run", "--batch"], "--batch is not wired into the runner yet; run without it (ikbench bench times the "
                          "batched fast path)"),

@@ -13,7 +13,7 @@ import pytest
 import faulty_solvers  # noqa: F401  (registers the fault solvers here; workers import it by module name)
 import solvers
 from harness import report, runner, suites
-from robots.errors import InputError, RunError, UnknownNameError
+from robots.errors import InputError, UnknownNameError
 
 TIME_COLS = list(report.TIME_COLUMNS)
 
@@ -322,11 +322,14 @@ def test_run_config_rejects_bad_numbers(kw, message):
     assert str(e.value) == message
 
 
-def test_other_executors_are_refused_until_implemented():
-    """--executor dask is a clear error for now."""
-    with pytest.raises(RunError) as e:
-        _cfg(executor="dask")
-    assert str(e.value) == "--executor dask is not implemented yet; use --executor local"
+def test_unknown_executor_and_scheduler_without_dask_are_refused():
+    """An unknown executor lists the valid ones; a scheduler address needs the dask executor."""
+    with pytest.raises(UnknownNameError) as e:
+        _cfg(executor="slurm")
+    assert str(e.value) == "unknown executor 'slurm'; known: dask, local"
+    with pytest.raises(InputError) as e:
+        _cfg(scheduler="tcp://localhost:8786")
+    assert str(e.value) == "--scheduler needs --executor dask"
 
 
 def test_journal_recovery_cuts_a_torn_last_line(tmp_path):

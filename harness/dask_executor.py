@@ -1,0 +1,271 @@
+"""``ikbench run --executor dask``: the trials of a run on a Dask distributed cluster.
+
+How a run goes on Dask:
+
+1. :class:`DaskExecutor` connects to the scheduler at ``--scheduler ADDR`` (or
+   ``$DASK_SCHEDULER_ADDRESS``) within CONNECT_TIMEOUT, or, with no address, starts a
+   LocalCluster of ``--workers`` processes with one thread each. That happens before
+   anything is written, so a bad address is one line and exit code 2.
+2. The trials are cut into the runner's units (one robot x solver x suite, a run of at most
+   runner.UNIT_MAX trial indices) and submitted as tasks of :func:`run_chunk`, at most a few
+   per worker thread at a time (so memory stays bounded for any n).
+3. On a worker, :func:`run_chunk` keeps one :class:`harness.runner.WorkerState` per run and
+   worker thread in a module-level cache: the plugins are imported, the calibration workload
+   timed, and the robots, solvers and trials built once per worker process, as in a local
+   worker; a unit runs through the same code (``WorkerState.run_unit``) as locally.
+4. Results stream back as the tasks finish (``as_completed``) and go through the same
+   journal as a local run, so ``ikbench run --resume DIR`` works the same (the run's
+   executor and scheduler address are in its run.json), and finalize writes the same files.
+   Each worker's calibration is recorded in run.json as a local worker's is; run.json's
+   ``dask`` entry names the scheduler and the worker processes.
+
+Faults: a task whose worker process dies is run again by the scheduler on another worker
+(Dask reschedules the tasks of a lost worker), so killing a worker loses no trials. A task
+that kills ``allowed-failures + 1`` workers (the scheduler's ``KilledWorker``) is split into
+one task per trial; a single trial that still kills its workers is recorded as an error row,
+so a trial that crashes its worker costs only itself and the run finishes.
+
+Determinism: the rows depend only on (seed, robot, suite, index), as in a local run; the
+same arguments give the same trials.csv apart from the time columns on either executor.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import threading
+from pathlib import Path
+
+from robots.errors import RunError
+
+from . import report, runner, suites
+
+ADDRESS_ENV = "DASK_SCHEDULER_ADDRESS"
+CONNECT_TIMEOUT = 3.0  # [s] to reach the scheduler before giving up with exit code 2
+LOCAL_ALLOWED_FAILURES = 2  # a task may lose this many workers of our own LocalCluster before KilledWorker
+IN_FLIGHT_PER_THREAD = 2  # tasks submitted per worker thread at a time
+INSTALL_HINT = "pip install 'ikbench[distributed]'"
+
+
+def require():
+    """The ``distributed`` module.
+
+    Raises:
+        RunError: dask.distributed is not installed (the message names the pip command).
+    """
+    try:
+        import distributed
+    except ImportError:
+        raise RunError(f"--executor dask needs dask.distributed, which is not installed: {INSTALL_HINT}") from None
+    return distributed
+
+
+def scheduler_address(cfg: runner.RunConfig, environ=None) -> tuple[str | None, str]:
+    """(address, where it came from) of the scheduler: ``--scheduler``, else ``$DASK_SCHEDULER_ADDRESS``,
+    else (None, "LocalCluster")."""
+    environ = os.environ if environ is None else environ
+    if cfg.scheduler:
+        return cfg.scheduler, "--scheduler"
+    env = environ.get(ADDRESS_ENV, "").strip()
+    if env:
+        return env, f"${ADDRESS_ENV}"
+    return None, "LocalCluster"
+
+
+def check_address(address: str, source: str = "--scheduler") -> None:
+    """Parse a scheduler address (scheme, host and port) without connecting.
+
+    Raises:
+        RunError: a malformed address or an unknown scheme, with distributed's reason.
+    """
+    from distributed.comm.addressing import parse_address
+    from distributed.comm.registry import get_backend
+
+    try:
+        scheme, loc = parse_address(address)
+        get_backend(scheme).get_address_host(loc)
+    except (ValueError, TypeError) as e:
+        raise RunError(f"bad Dask scheduler address {address!r} (from {source}): {' '.join(str(e).split())}") from None
+
+
+# --- on a worker ---------------------------------------------------------------------------------
+
+_STATES: dict = {}  # (run key, thread id) -> runner.WorkerState, in each worker process
+_STATES_LOCK = threading.Lock()
+
+
+def _state(cfg_dict: dict, modules: list[str]) -> tuple[runner.WorkerState, bool]:
+    """This worker thread's state for the run (built on first use: True), dropping older runs' states."""
+    run_key = json.dumps([cfg_dict, modules], sort_keys=True)
+    key = (run_key, threading.get_ident())
+    with _STATES_LOCK:
+        st = _STATES.get(key)
+    if st is not None:
+        return st, False
+    st = runner.WorkerState(runner.RunConfig.from_dict(cfg_dict), modules)
+    with _STATES_LOCK:
+        for k in [k for k in _STATES if k[1] == key[1]]:
+            del _STATES[k]
+        _STATES[key] = st
+    return st, True
+
+
+def _worker_name() -> str:
+    try:
+        from distributed import get_worker
+
+        address = get_worker().address
+    except (ImportError, ValueError):
+        address = "local"
+    return f"{address} pid {os.getpid()} thread {threading.get_ident()}"
+
+
+def run_chunk(cfg_dict: dict, modules: list[str], combo: tuple, indices: list[int]) -> dict:
+    """A Dask task: run one unit of trials on this worker with the runner's own code.
+
+    Args:
+        cfg_dict: ``RunConfig.to_dict()`` of the run.
+        modules: modules to import on the worker (plugins, the solvers' modules).
+        combo: (index, robot, solver, suite) of the combination.
+        indices: its trial indices to run.
+
+    Returns:
+        {"worker": name of this worker process and thread, "calibration": a calibration to
+        record (the first of this worker, or a recalibration) or None, "rows": [(index, row,
+        history rows, frame rows)], "lost": [(index, text)]}.
+    """
+    st, fresh = _state(cfg_dict, modules)
+    cal = st.calibration if fresh else st.recalibrate_if_due()
+    rows, lost = [], []
+
+    def send(msg):
+        if msg[0] == "row":
+            rows.append(msg[1:])
+        elif msg[0] == "lost":
+            lost.append(msg[1:])
+
+    st.run_unit(runner.Combo(*combo), indices, send)
+    return {"worker": _worker_name(), "calibration": cal, "rows": rows, "lost": lost}
+
+
+# --- in the parent ---------------------------------------------------------------------------------
+
+class DaskExecutor:
+    """Runs the units of a run on a Dask cluster; called like the runner's local scheduler.
+
+    Connects (or starts the LocalCluster) on construction, so that a bad address fails before
+    the run writes anything; :meth:`close` disconnects (and stops a LocalCluster it started).
+
+    Raises:
+        RunError: distributed is not installed, or the scheduler cannot be reached.
+    """
+
+    def __init__(self, cfg: runner.RunConfig):
+        distributed = require()
+        self.cluster = None
+        self.address, self.source = scheduler_address(cfg)
+        if self.address is None:
+            import dask
+
+            with dask.config.set({"distributed.scheduler.allowed-failures": LOCAL_ALLOWED_FAILURES}):
+                self.cluster = distributed.LocalCluster(n_workers=cfg.workers, threads_per_worker=1, processes=True,
+                                                        dashboard_address=None, silence_logs=logging.ERROR)
+            self.client = distributed.Client(self.cluster, set_as_default=False)
+            self.address = self.cluster.scheduler_address
+            return
+        check_address(self.address, self.source)
+        try:
+            self.client = distributed.Client(self.address, timeout=CONNECT_TIMEOUT, set_as_default=False)
+        except (OSError, TimeoutError):
+            raise RunError(f"cannot reach a Dask scheduler at {self.address} (from {self.source}) within "
+                           f"{CONNECT_TIMEOUT:g} s; start one with: dask scheduler") from None
+
+    def close(self) -> None:
+        """Disconnect, and stop the LocalCluster if this executor started it."""
+        try:
+            self.client.close()
+        finally:
+            if self.cluster is not None:
+                self.cluster.close()
+                self.cluster = None
+
+    def threads(self) -> int:
+        """Worker threads in the cluster now (at least 1)."""
+        return max(1, sum(self.client.nthreads().values()))
+
+    def __call__(self, cfg, units, journal, meta, meta_path: Path, modules, bar) -> None:
+        """Submit the units, journal the rows as tasks finish, retry what a dead worker lost."""
+        from distributed import KilledWorker, as_completed
+
+        if not units:
+            return
+        nthreads = self.threads()
+        if self.cluster is None:  # chunk for the cluster's threads, not for this machine's --workers
+            units = runner._Units(units.combos, cfg, journal, nthreads)
+        cfg_dict = cfg.to_dict()
+        session = len(meta.get("sessions", [])) - 1
+        dask_meta = meta.setdefault("dask", {"sessions": []})
+        dask_meta["sessions"].append({"session": session, "scheduler": self.address, "from": self.source,
+                                      "threads": nthreads, "workers": {}})
+        names: dict[str, int] = {}
+        queue = as_completed(loop=self.client.loop)
+        pending: dict = {}  # future -> (combo, indices)
+        limit = max(4, IN_FLIGHT_PER_THREAD * nthreads)
+
+        def submit(combo, indices):
+            f = self.client.submit(run_chunk, cfg_dict, modules, (combo.index, combo.robot, combo.solver, combo.suite),
+                                   list(indices), pure=False)
+            pending[f] = (combo, list(indices))
+            queue.add(f)
+
+        def refill():
+            while units and len(pending) < limit:
+                submit(*units.popleft())
+
+        def error_row(combo, idx, text, time_s=None):
+            trial = runner._TrialId(idx, suites.trial_seed(cfg.seed, combo.robot, combo.suite, idx))
+            journal.add(combo.index, "trials", [runner._row(combo, trial, status="error", time_s=time_s, error=text)])
+            bar.advance(1)
+
+        refill()
+        try:
+            for f in queue:
+                combo, indices = pending.pop(f)
+                if f.status == "finished":
+                    res = f.result()
+                    for idx, row, hrows, frows in res["rows"]:
+                        journal.add(combo.index, "hist", hrows)
+                        journal.add(combo.index, "frames", frows)
+                        journal.add(combo.index, "trials", [row])
+                    if res["rows"]:
+                        bar.advance(len(res["rows"]), f"{combo.robot} {combo.solver} {combo.suite}")
+                    for idx, text in res["lost"]:
+                        error_row(combo, idx, text, 0.0)
+                    if res["calibration"] is not None:
+                        wid = names.setdefault(res["worker"], len(names))
+                        dask_meta["sessions"][-1]["workers"][str(wid)] = res["worker"]
+                        runner._record_calibration(meta, session, wid, res["calibration"])
+                        report.write_json(meta_path, meta)
+                elif f.status == "cancelled":
+                    raise RunError("the Dask scheduler cancelled the run's tasks (was the cluster shut down?); "
+                                   f"continue with: ikbench run --resume {meta_path.parent}")
+                else:
+                    exc = f.exception()
+                    if not isinstance(exc, KilledWorker):
+                        raise RunError(f"a Dask worker could not run a chunk of trials ({runner._one_line(exc)}); "
+                                       f"do the workers have ikbench {runner._versions().get('ikbench', '?')} "
+                                       f"installed?")
+                    if len(indices) > 1:  # find the trial that kills its workers: one task per trial
+                        for idx in indices:
+                            submit(combo, [idx])
+                    else:
+                        error_row(combo, indices[0], "worker process died while running this trial, "
+                                                     "on every worker Dask retried it on")
+                journal.flush()
+                refill()
+        finally:
+            if pending:
+                self.client.cancel(list(pending))
+            report.write_json(meta_path, meta)
+
