@@ -44,6 +44,11 @@ from . import report, runner, suites
 ADDRESS_ENV = "DASK_SCHEDULER_ADDRESS"
 CONNECT_TIMEOUT = 3.0  # [s] to reach the scheduler before giving up with exit code 2
 LOCAL_ALLOWED_FAILURES = 2  # a task may lose this many workers of our own LocalCluster before KilledWorker
+SINGLE_ATTEMPTS = 2  # submissions of a lone trial that ends in KilledWorker before it is recorded as an error
+# One task in flight per worker thread (scheduler-side queuing), so that a worker that dies had only the
+# task it was running: Dask then blames that task alone (it marks every task processing on a lost worker).
+LOCAL_CONFIG = {"distributed.scheduler.allowed-failures": LOCAL_ALLOWED_FAILURES,
+                "distributed.scheduler.worker-saturation": 1.0}
 IN_FLIGHT_PER_THREAD = 2  # tasks submitted per worker thread at a time
 INSTALL_HINT = "pip install 'ikbench[distributed]'"
 
@@ -168,7 +173,7 @@ class DaskExecutor:
         if self.address is None:
             import dask
 
-            with dask.config.set({"distributed.scheduler.allowed-failures": LOCAL_ALLOWED_FAILURES}):
+            with dask.config.set(LOCAL_CONFIG):
                 self.cluster = distributed.LocalCluster(n_workers=cfg.workers, threads_per_worker=1, processes=True,
                                                         dashboard_address=None, silence_logs=logging.ERROR)
             self.client = distributed.Client(self.cluster, set_as_default=False)
@@ -210,13 +215,13 @@ class DaskExecutor:
                                       "threads": nthreads, "workers": {}})
         names: dict[str, int] = {}
         queue = as_completed(loop=self.client.loop)
-        pending: dict = {}  # future -> (combo, indices)
+        pending: dict = {}  # future -> (combo, indices, attempts)
         limit = max(4, IN_FLIGHT_PER_THREAD * nthreads)
 
-        def submit(combo, indices):
+        def submit(combo, indices, attempts=0):
             f = self.client.submit(run_chunk, cfg_dict, modules, (combo.index, combo.robot, combo.solver, combo.suite),
                                    list(indices), pure=False)
-            pending[f] = (combo, list(indices))
+            pending[f] = (combo, list(indices), attempts)
             queue.add(f)
 
         def refill():
@@ -231,7 +236,7 @@ class DaskExecutor:
         refill()
         try:
             for f in queue:
-                combo, indices = pending.pop(f)
+                combo, indices, attempts = pending.pop(f)
                 if f.status == "finished":
                     res = f.result()
                     for idx, row, hrows, frows in res["rows"]:
@@ -259,6 +264,8 @@ class DaskExecutor:
                     if len(indices) > 1:  # find the trial that kills its workers: one task per trial
                         for idx in indices:
                             submit(combo, [idx])
+                    elif attempts + 1 < SINGLE_ATTEMPTS:  # it may have been queued behind the culprit
+                        submit(combo, indices, attempts + 1)
                     else:
                         error_row(combo, indices[0], "worker process died while running this trial, "
                                                      "on every worker Dask retried it on")
