@@ -27,7 +27,8 @@ same seed gives the same targets, so unchanged deterministic code gives d = 0 ex
    threshold pairs the runs by trial: trials are cut into blocks of ``FLOOR_BLOCK`` (20)
    consecutive indices, the same seed giving the same targets the same indices; in each
    block r_b = (smallest NEW value) / (smallest BASE value) over the trials present in
-   both; r = median over the blocks of r_b.
+   both; r = median over the blocks of r_b. Runs drawn with another seed or start
+   (run.json ``args``) are not paired: r = ratio of the two groups' smallest values.
 2. ``time_norm_median`` (r = NEW / BASE), when every compared group of both runs has it.
 3. ``time_median_s`` (r = NEW / BASE).
 
@@ -340,7 +341,17 @@ def time_ratio(base: Run, new: Run, key: tuple[str, str, str]) -> float | None:
     a, b = base.per_iter.get(key), new.per_iter.get(key)
     if not a or not b:
         return None
+    if not same_trials(base, new):  # the same index is another target: compare the plain floors
+        return min(b.values()) / min(a.values())
     return paired_floor_ratio(a, b)
+
+
+def same_trials(base: Run, new: Run) -> bool:
+    """True when run.json says both runs drew their trials alike (seed and start), so index i is the same target."""
+    ab, an = base.meta.get("args"), new.meta.get("args")
+    if not (isinstance(ab, dict) and isinstance(an, dict)):
+        return False
+    return all(k in ab and k in an and ab[k] == an[k] for k in ("seed", "start"))
 
 
 def compare(base: Run, new: Run, max_slowdown: float = DEFAULT_MAX_SLOWDOWN,

@@ -69,7 +69,8 @@ def make_run(directory: Path, groups: list[dict], seed: int = 0, args: dict | No
             w = csv.writer(f)
             w.writerow(cols)
             w.writerows(rows)
-    meta = {"seed": seed, "args": args or {"tol_pos": 1e-4, "tol_rot": 1e-3, "strict": False, "n": 20},
+    meta = {"seed": seed, "args": args or {"tol_pos": 1e-4, "tol_rot": 1e-3, "strict": False, "n": 20, "seed": seed,
+                                           "start": "random"},
             "machine": {"cpu": "fixture"}, "git_commit": "0" * 40}
     if call_floor is not None:
         meta["calibration"] = {"call_floor_s": call_floor, "median_s": CALIBRATION_S}

@@ -224,3 +224,26 @@ def test_empty_cells_read_as_missing_values(tmp_path):
     run = load_run(make_run(tmp_path / "r", standard_groups({KEY: {"norm": False}})), "BASE")
     assert run.rows[KEY]["time_norm_median"] is None
     assert math.isfinite(run.rows[("ur5e", "dls", "reachable")]["time_norm_median"])
+
+
+def test_the_time_ratio_pairs_blocks_of_trials_so_cheap_targets_do_not_fake_a_speedup(tmp_path):
+    """Trial 0 iterates 2x cheaper but is slowed in BASE only: paired blocks still give x1.0; unpaired would not."""
+    import harness.compare as hc
+
+    base = load_run(make_run(tmp_path / "base", standard_groups({KEY: {"n": 200}})), "BASE")
+    new = load_run(make_run(tmp_path / "new", standard_groups({KEY: {"n": 200}})), "NEW")
+    a, b = dict(base.per_iter[KEY]), dict(new.per_iter[KEY])
+    floor = min(a.values())
+    a[0], b[0] = 1.4 * floor, 0.5 * floor  # the cheap target: quiet in NEW, disturbed in BASE
+    assert hc.paired_floor_ratio(a, b) == pytest.approx(1.0)
+    assert min(b.values()) / min(a.values()) < 0.5  # unpaired floors would call NEW twice as fast
+
+
+def test_runs_with_different_seeds_compare_plain_floors(tmp_path):
+    """Another seed means another target at each index: the ratio is then min(NEW) / min(BASE)."""
+    base = load_run(make_run(tmp_path / "base", standard_groups()), "BASE")
+    new = load_run(make_run(tmp_path / "new", standard_groups({KEY: {"slowdown": 1.5}}), seed=1), "NEW")
+    from harness.compare import same_trials, time_ratio
+
+    assert not same_trials(base, new)
+    assert time_ratio(base, new, KEY) == pytest.approx(1.5)
