@@ -42,9 +42,10 @@ the load. Why paired blocks and not one floor per group: a solver's iterations m
 more on some targets than on others (lm's stuck searches iterate cheaper), and a single
 floor then depends on whether those few targets met a quiet moment; pairing the same
 targets and taking the median over blocks removes that. Measured on this 2-core machine
-under load average 4-9 from other jobs (9 reruns of unchanged code, 36 pairs, 4 groups
-of 200 trials per solver): r in 0.87..1.14 for dls and 0.80..1.29 for lm, against
-0.4..4.1 for ratios of time_norm_median or time_median_s. The default 1.25 sits near the
+under load average 4-9 from other jobs (4 groups of 200 trials per solver; 36 pairs of 9
+reruns of unchanged code, and 40 reruns against a base and the committed baseline):
+r in 0.87..1.16 for dls and 0.73..1.30 for lm, against 0.4..4.1 for ratios of
+time_norm_median or time_median_s; with dls slowed 1.5x, r in 1.32..2.22 for dls. The default 1.25 sits near the
 geometric middle of 1.0 (unchanged) and 1.5 (a 50% slowdown): sqrt(1.5) = 1.22.
 
 What floors cannot see: a slowdown that hits only some targets, or a cost per solve
