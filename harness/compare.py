@@ -460,7 +460,9 @@ def format_table(c: Comparison) -> str:
     bad = len(c.regressions)
     out.append("")
     out.append(f"{c.base.label} {c.base.path} -> {c.new.label} {c.new.path}")
-    out.append(f"rules: slower when the {c.basis} ratio > {c.max_slowdown:g}; less reliable when the 95% "
+    basis = ("time_floor_norm ratio (paired by blocks of trials)" if c.basis == FLOOR_METRIC
+             else f"{c.basis} ratio")
+    out.append(f"rules: slower when the {basis} > {c.max_slowdown:g}; less reliable when the 95% "
                f"interval of the success drop lies above {c.max_success_drop:g} pp")
     out.append(f"{bad} of {judged} groups regressed" if bad else f"no regression in {judged} groups")
     return "\n".join(out)
@@ -487,11 +489,14 @@ def _float_arg(text: str, option: str) -> float:
 def add_subcommand(sub) -> None:
     """Register ``ikbench compare`` on the CLI's subparsers (harness/cli.py calls this)."""
     p = sub.add_parser("compare", help="compare two runs; exit 1 on a regression beyond the thresholds",
-                       description="Compare NEW against BASE per robot x solver x suite. " + __doc__.split("\n\n")[0])
+                       description="Compare NEW against BASE per robot x solver x suite; exit 1 if NEW is slower "
+                                   "or less reliable beyond the thresholds (rules: harness/compare.py).")
     p.add_argument("base", metavar="BASE", help="run directory or summary.csv of the reference run")
     p.add_argument("new", metavar="NEW", help="run directory or summary.csv of the run under test")
     p.add_argument("--max-slowdown", type=str, default=str(DEFAULT_MAX_SLOWDOWN), metavar="F",
-                   help=f"largest tolerated median-time ratio NEW/BASE (default {DEFAULT_MAX_SLOWDOWN})")
+                   help="largest tolerated time ratio NEW/BASE: of paired per-iteration time floors when both "
+                        "runs have trials.csv, else of time_norm_median or time_median_s "
+                        f"(default {DEFAULT_MAX_SLOWDOWN})")
     p.add_argument("--max-success-drop", type=str, default=str(DEFAULT_MAX_SUCCESS_DROP), metavar="P",
                    help="largest tolerated success-rate drop in percentage points, beyond the 95%% interval "
                         f"(default {DEFAULT_MAX_SUCCESS_DROP})")

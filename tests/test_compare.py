@@ -47,7 +47,7 @@ def test_identical_runs_compare_clean_with_every_group_ok(tmp_path, capsys):
             for suite in ("reachable", "unreachable"):
                 assert line_of(out, robot, solver, suite).endswith("  ok")
     assert "no regression in 8 groups" in out
-    assert "slower when the time_floor_norm ratio > 1.25" in out
+    assert "slower when the time_floor_norm ratio (paired by blocks of trials) > 1.25" in out
 
 
 def test_a_fifty_percent_slower_solver_is_a_regression_named_in_the_table(tmp_path, capsys):
