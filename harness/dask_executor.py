@@ -252,6 +252,8 @@ class DaskExecutor:
                         dask_meta["sessions"][-1]["workers"][str(wid)] = res["worker"]
                         runner._record_calibration(meta, session, wid, res["calibration"])
                         report.write_json(meta_path, meta)
+                elif f.status in ("lost", "pending"):  # its result was lost with its worker before we had it
+                    submit(combo, indices, attempts)
                 elif f.status == "cancelled":
                     raise RunError("the Dask scheduler cancelled the run's tasks (was the cluster shut down?); "
                                    f"continue with: ikbench run --resume {meta_path.parent}")
