@@ -12,6 +12,7 @@ import logging
 import os
 import signal
 import socket
+import subprocess
 import sys
 import threading
 import time
@@ -29,6 +30,14 @@ from robots.errors import RunError  # noqa: E402
 
 ARGS = dict(robots=("planar2",), solvers=("dls", "fault-slow"), suites=("reachable", "trajectory"), n=8, seed=3,
             max_iters=100)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def fault_solvers():
+    """The test fault solvers, registered in this process for this module only (see tests/faulty_solvers.py)."""
+    faulty_solvers.install()
+    yield
+    faulty_solvers.uninstall()
 
 
 def _rows(path, drop=report.TIME_COLUMNS):
@@ -183,3 +192,40 @@ def test_missing_distributed_names_the_extra(monkeypatch, tmp_path, capsys):
                    "--out", str(out)])
     assert (rc, capsys.readouterr().err) == (2, f"ikbench: error: {message}\n")
     assert not out.exists()
+
+
+def test_ctrl_c_then_resume_on_dask_gives_the_local_trials(reference, tmp_path):
+    """SIGINT to `ikbench run --executor dask` mid-run: exit 130, run.json interrupted, the LocalCluster shut
+    down; `--resume` (on Dask again, from run.json) runs only the missing trials and ends with the local
+    trials.csv."""
+    tests = os.path.dirname(os.path.abspath(__file__))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (tests, os.environ.get("PYTHONPATH", "")) if p),
+               IKBENCH_PLUGINS="faulty_solvers")
+    out = tmp_path / "interrupted"
+    p = subprocess.Popen([sys.executable, "-m", "harness.cli", "run", "--robots", "planar2", "--solvers",
+                          "dls,fault-slow", "--suites", "reachable,trajectory", "--n", "8", "--seed", "3",
+                          "--max-iters", "100", "--workers", "2", "--executor", "dask", "--out", str(out),
+                          "--no-progress"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True)
+    journal = out / runner.JOURNAL
+    t0 = time.monotonic()
+    while not (journal.is_dir() and sum(q.read_text().count("\n") for q in journal.glob("*.trials.csv")) >= 4):
+        assert p.poll() is None, p.communicate()
+        assert time.monotonic() - t0 < 90, "the run wrote no rows in time"
+        time.sleep(0.05)
+    os.kill(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert f"ikbench: interrupted; continue with: ikbench run --resume {out}" in err
+    assert "Traceback" not in err
+    assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
+    done = sum(q.read_text().count("\n") for q in journal.glob("*.trials.csv"))
+    assert done < 32
+    r = subprocess.run([sys.executable, "-m", "harness.cli", "run", "--resume", str(out), "--no-progress"], env=env,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert f"({32 - done} trials in " in r.stderr
+    _assert_same_trials(out, reference)
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "complete" and [s["session"] for s in meta["dask"]["sessions"]] == [0, 1]
+    assert {w["session"] for w in meta["calibration"]["workers"]} == {0, 1}
