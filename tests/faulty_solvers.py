@@ -1,21 +1,56 @@
 """Solvers with injected faults, for the runner's fault-containment tests.
 
-Not a test module: the tests import it, and name it in ``IKBENCH_PLUGINS`` so that the
-runner's worker processes import it too. Each fault hits only the trials whose seed
-selects it, so a test can check that the fault costs only those trials; the others are
-solved by damped least squares.
+Not a test module. The classes are registered only where they are wanted, never silently in
+the pytest process (other test modules list every registered solver when they are collected,
+and must not meet a solver that hangs on purpose):
+
+- in a process whose ``IKBENCH_PLUGINS`` names this module (a CLI run in a subprocess), and in
+  any multiprocessing child (the runner's worker processes import this module by name);
+- in the pytest process, only between :func:`install` and :func:`uninstall` (the tests'
+  module-scoped fixtures).
+
+Each fault hits only the trials whose seed selects it, so a test can check that the fault
+costs only those trials; the others are solved by damped least squares.
 """
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import signal
 import time
 
 import numpy as np
 
-from solvers.base import IKResult, register
+from solvers.base import REGISTRY, IKResult
 from solvers.jacobian import DLS
+
+CLASSES: list[type] = []
+
+
+def register(cls):
+    """Collect a fault class (registered by :func:`install`)."""
+    CLASSES.append(cls)
+    return cls
+
+
+def install() -> None:
+    """Register every fault solver (idempotent)."""
+    for cls in CLASSES:
+        REGISTRY.setdefault(cls.name, cls)
+
+
+def uninstall() -> None:
+    """Remove the fault solvers from the registry."""
+    for cls in CLASSES:
+        if REGISTRY.get(cls.name) is cls:
+            del REGISTRY[cls.name]
+
+
+def _wanted() -> bool:
+    plugins = [m.strip() for m in os.environ.get("IKBENCH_PLUGINS", "").split(",")]
+    return __name__ in plugins or multiprocessing.parent_process() is not None
+
 
 FAULT_MESSAGE = "injected fault"
 
@@ -154,3 +189,7 @@ class ReturnsGarbage(_Faulty):
 
     def fault(self, kin, q0, deadline_ns):
         return None
+
+
+if _wanted():
+    install()

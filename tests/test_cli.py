@@ -10,11 +10,19 @@ from pathlib import Path
 
 import pytest
 
-import faulty_solvers  # noqa: F401  (the test solvers; workers import them through IKBENCH_PLUGINS)
+import faulty_solvers  # the test solvers: registered by the fixture below; subprocesses get IKBENCH_PLUGINS
 from harness import cli
 
 TESTS = Path(__file__).resolve().parent
 IKBENCH = [sys.executable, "-m", "harness.cli"]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def fault_solvers():
+    """The test fault solvers, registered in this process for this module only."""
+    faulty_solvers.install()
+    yield
+    faulty_solvers.uninstall()
 
 
 def _env(**extra):

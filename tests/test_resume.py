@@ -13,10 +13,18 @@ from pathlib import Path
 
 import pytest
 
-import faulty_solvers  # noqa: F401  (fault-slow: a 20 ms solve, so that a run lasts long enough to be killed)
+import faulty_solvers  # fault-slow (a 20 ms solve, so that a run lasts long enough to be killed)
 from harness import report, runner
 
 TESTS = Path(__file__).resolve().parent
+
+
+@pytest.fixture(scope="module", autouse=True)
+def fault_solvers():
+    """The test fault solvers, registered in this process for this module only."""
+    faulty_solvers.install()
+    yield
+    faulty_solvers.uninstall()
 ARGS = ["--robots", "planar2", "--solvers", "dls,fault-slow", "--suites", "reachable,trajectory", "--n", "8",
         "--seed", "3", "--no-progress"]
 

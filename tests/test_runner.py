@@ -10,12 +10,20 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import faulty_solvers  # noqa: F401  (registers the fault solvers here; workers import it by module name)
+import faulty_solvers  # the fault solvers: registered by the fixture below; workers import it by name
 import solvers
 from harness import report, runner, suites
 from robots.errors import InputError, UnknownNameError
 
 TIME_COLS = list(report.TIME_COLUMNS)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def fault_solvers():
+    """The test fault solvers, registered in this process for this module only."""
+    faulty_solvers.install()
+    yield
+    faulty_solvers.uninstall()
 
 
 def _cfg(**kw):
