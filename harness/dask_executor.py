@@ -34,7 +34,9 @@ from __future__ import annotations
 import json
 import logging
 import os
+import queue
 import threading
+import time
 from pathlib import Path
 
 from robots.errors import RunError
@@ -100,10 +102,13 @@ _STATES: dict = {}  # (run key, thread id) -> runner.WorkerState, in each worker
 _STATES_LOCK = threading.Lock()
 
 
+def _run_key(cfg_dict: dict, modules: list[str]) -> tuple[str, int]:
+    return json.dumps([cfg_dict, modules], sort_keys=True), threading.get_ident()
+
+
 def _state(cfg_dict: dict, modules: list[str]) -> tuple[runner.WorkerState, bool]:
     """This worker thread's state for the run (built on first use: True), dropping older runs' states."""
-    run_key = json.dumps([cfg_dict, modules], sort_keys=True)
-    key = (run_key, threading.get_ident())
+    key = _run_key(cfg_dict, modules)
     with _STATES_LOCK:
         st = _STATES.get(key)
     if st is not None:
@@ -116,18 +121,21 @@ def _state(cfg_dict: dict, modules: list[str]) -> tuple[runner.WorkerState, bool
     return st, True
 
 
-def _worker_name() -> str:
+def _worker_address() -> str:
     try:
         from distributed import get_worker
 
-        address = get_worker().address
-    except (ImportError, ValueError):
-        address = "local"
-    return f"{address} pid {os.getpid()} thread {threading.get_ident()}"
+        return get_worker().address
+    except (ImportError, ValueError):  # not on a Dask worker (called directly)
+        return "local"
 
 
 def run_chunk(cfg_dict: dict, modules: list[str], combo: tuple, indices: list[int]) -> dict:
     """A Dask task: run one unit of trials on this worker with the runner's own code.
+
+    The unit runs in a thread of its own while this task watches the solves: one that overruns
+    the hard limit (timeout + max(grace, timeout), as in a local run) and ignores its deadline is
+    abandoned; the task returns what was done, and the parent restarts this worker process.
 
     Args:
         cfg_dict: ``RunConfig.to_dict()`` of the run.
@@ -136,22 +144,53 @@ def run_chunk(cfg_dict: dict, modules: list[str], combo: tuple, indices: list[in
         indices: its trial indices to run.
 
     Returns:
-        {"worker": name of this worker process and thread, "calibration": a calibration to
-        record (the first of this worker, or a recalibration) or None, "rows": [(index, row,
-        history rows, frame rows)], "lost": [(index, text)]}.
+        {"worker": name of this worker process and thread, "address": the worker's address,
+        "calibration": a calibration to record (the first of this worker, or a recalibration) or
+        None, "rows": [(index, row, history rows, frame rows)], "lost": [(index, text)], "hung":
+        (index, seconds) of an abandoned solve or None, "rest": indices not run because of it}.
     """
     st, fresh = _state(cfg_dict, modules)
     cal = st.calibration if fresh else st.recalibrate_if_due()
-    rows, lost = [], []
+    cfg = st.cfg
+    limit = cfg.timeout + max(runner.HARD_LIMIT_GRACE, cfg.timeout)  # [s]
+    msgs: queue.SimpleQueue = queue.SimpleQueue()
 
-    def send(msg):
-        if msg[0] == "row":
+    def work():
+        try:
+            st.run_unit(runner.Combo(*combo), indices, msgs.put, lambda: msgs.put(("tick",)))
+        finally:
+            msgs.put(("end",))
+
+    threading.Thread(target=work, name="ikbench-unit", daemon=True).start()
+    rows, lost, hung = [], [], None
+    current = None  # (index, monotonic time of the start of its current solve)
+    while True:
+        try:
+            msg = msgs.get(timeout=0.05)
+        except queue.Empty:
+            if current is not None and time.monotonic() - current[1] > limit:
+                hung = (current[0], time.monotonic() - current[1])
+                with _STATES_LOCK:  # the abandoned thread keeps its objects; the next task builds anew
+                    _STATES.pop(_run_key(cfg_dict, modules), None)
+                break
+            continue
+        kind = msg[0]
+        if kind == "start":
+            current = (msg[1], time.monotonic())
+        elif kind == "tick" and current is not None:
+            current = (current[0], time.monotonic())
+        elif kind == "row":
             rows.append(msg[1:])
-        elif msg[0] == "lost":
+            current = None
+        elif kind == "lost":
             lost.append(msg[1:])
-
-    st.run_unit(runner.Combo(*combo), indices, send)
-    return {"worker": _worker_name(), "calibration": cal, "rows": rows, "lost": lost}
+        elif kind == "end":
+            break
+    done = {r[0] for r in rows} | {x[0] for x in lost} | ({hung[0]} if hung else set())
+    address = _worker_address()
+    return {"worker": f"{address} pid {os.getpid()} thread {threading.get_ident()}", "address": address,
+            "calibration": cal, "rows": rows, "lost": lost, "hung": hung,
+            "rest": [i for i in indices if i not in done]}
 
 
 # --- in the parent ---------------------------------------------------------------------------------
@@ -194,6 +233,16 @@ class DaskExecutor:
             if self.cluster is not None:
                 self.cluster.close()
                 self.cluster = None
+
+    def restart(self, address: str) -> str:
+        """Restart the worker process at ``address`` (its nanny starts a fresh one); what was done, for the row."""
+        try:
+            status = self.client.restart_workers([address], raise_for_error=False).get(address)
+        except Exception as e:  # noqa: BLE001 (a worker without a nanny, a scheduler that refuses)
+            status = runner._one_line(e)
+        if status == "OK":
+            return "worker killed and replaced"
+        return f"abandoned on its worker, which could not be restarted ({status})"
 
     def threads(self) -> int:
         """Worker threads in the cluster now (at least 1)."""
@@ -247,6 +296,16 @@ class DaskExecutor:
                         bar.advance(len(res["rows"]), f"{combo.robot} {combo.solver} {combo.suite}")
                     for idx, text in res["lost"]:
                         error_row(combo, idx, text, 0.0)
+                    if res["hung"] is not None:
+                        idx, seconds = res["hung"]
+                        note = self.restart(res["address"])
+                        trial = runner._TrialId(idx, suites.trial_seed(cfg.seed, combo.robot, combo.suite, idx))
+                        journal.add(combo.index, "trials", [runner._row(
+                            combo, trial, status="timeout", time_s=seconds,
+                            error=f"solve overran --timeout {cfg.timeout:g} s and ignored its deadline; {note}")])
+                        bar.advance(1)
+                        if res["rest"]:
+                            submit(combo, res["rest"])
                     if res["calibration"] is not None:
                         wid = names.setdefault(res["worker"], len(names))
                         dask_meta["sessions"][-1]["workers"][str(wid)] = res["worker"]

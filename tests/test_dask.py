@@ -25,7 +25,7 @@ distributed = pytest.importorskip("distributed", reason="dask.distributed not in
 import dask  # noqa: E402
 
 import faulty_solvers  # noqa: E402,F401  (fault-slow, fault-die; the workers import it by module name)
-from harness import cli, dask_executor, report, runner  # noqa: E402
+from harness import cli, dask_executor, report, runner, suites  # noqa: E402
 from robots.errors import RunError  # noqa: E402
 
 ARGS = dict(robots=("planar2",), solvers=("dls", "fault-slow"), suites=("reachable", "trajectory"), n=8, seed=3,
@@ -229,3 +229,28 @@ def test_ctrl_c_then_resume_on_dask_gives_the_local_trials(reference, tmp_path):
     meta = json.loads((out / "run.json").read_text())
     assert meta["status"] == "complete" and [s["session"] for s in meta["dask"]["sessions"]] == [0, 1]
     assert {w["session"] for w in meta["calibration"]["workers"]} == {0, 1}
+
+
+def test_a_solve_that_ignores_its_deadline_costs_only_its_trial(cluster, tmp_path):
+    """fault-hang sleeps an hour on seeds divisible by 3: past timeout + grace the trial is recorded as a timeout,
+    the worker restarted, the rest of its chunk run elsewhere; the others equal dls's rows."""
+    c, _ = cluster
+    seed = next(s for s in range(100) if 0 < sum(suites.trial_seed(s, "planar2", "reachable", i) % 3 == 0
+                                                 for i in range(6)) <= 2)
+    cfg = runner.RunConfig(robots=("planar2",), solvers=("dls", "fault-hang"), suites=("reachable",), n=6, seed=seed,
+                           workers=2, timeout=0.3, executor="dask", scheduler=c.scheduler_address)
+    out = tmp_path / "hang"
+    runner.run(cfg, out, progress=False)
+    with open(out / "trials.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    hang = {int(r["trial"]): r for r in rows if r["solver"] == "fault-hang"}
+    dls = {int(r["trial"]): r for r in rows if r["solver"] == "dls"}
+    assert sorted(hang) == list(range(6))
+    keep = [k for k in rows[0] if k not in report.TIME_COLUMNS + ("solver",)]
+    for i, r in hang.items():
+        if int(r["seed"]) % 3 == 0:
+            assert (r["status"], r["error"]) == ("timeout", "solve overran --timeout 0.3 s and ignored its deadline; "
+                                                            "worker killed and replaced")
+            assert float(r["time_s"]) >= 1.3
+        else:
+            assert {k: r[k] for k in keep} == {k: dls[i][k] for k in keep}
