@@ -51,6 +51,22 @@ def _positive(name, v):
     return f
 
 
+def _headless_gl() -> None:
+    """Render through EGL on a machine without a display, even when mujoco was imported (and chose
+    GLFW) before ``MUJOCO_GL=egl`` was set here: mujoco.Renderer looks its context class up at
+    construction, so switching the class is enough."""
+    if os.environ.get("DISPLAY") or os.environ.get("MUJOCO_GL", "egl").lower() != "egl":
+        return
+    try:
+        from mujoco.rendering.classic import gl_context
+        if getattr(gl_context, "GLContext", None) is not None and gl_context.GLContext.__module__.startswith("mujoco.glfw"):
+            from mujoco.egl import GLContext
+
+            gl_context.GLContext = GLContext
+    except ImportError:  # another mujoco layout, or no EGL: keep what mujoco chose
+        pass
+
+
 class ReachEnv(gym.Env):
     """Reach a target pose with a MuJoCo-simulated arm by joint steps.
 
@@ -224,6 +240,7 @@ class ReachEnv(gym.Env):
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:
+            _headless_gl()
             self._renderer = mujoco.Renderer(self.model, height=self.height, width=self.width)
             self._camera = mujoco.MjvCamera()
             consts = suites.constants(self.robot)
