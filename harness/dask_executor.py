@@ -214,7 +214,7 @@ class DaskExecutor:
 
             with dask.config.set(LOCAL_CONFIG):
                 self.cluster = distributed.LocalCluster(n_workers=cfg.workers, threads_per_worker=1, processes=True,
-                                                        dashboard_address=None, silence_logs=logging.ERROR)
+                                                        dashboard_address=":0", silence_logs=logging.ERROR)
             self.client = distributed.Client(self.cluster, set_as_default=False)
             self.address = self.cluster.scheduler_address
             return

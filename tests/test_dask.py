@@ -67,7 +67,7 @@ def cluster():
     """An existing cluster: a LocalCluster of 2 worker processes (one thread each, one task each at a time);
     a task may lose one worker and be rescheduled, a second loss is KilledWorker."""
     with dask.config.set(dict(dask_executor.LOCAL_CONFIG, **{"distributed.scheduler.allowed-failures": 1})):
-        c = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+        c = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                                      silence_logs=logging.ERROR)
     client = distributed.Client(c, set_as_default=False)
     try:
