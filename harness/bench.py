@@ -196,8 +196,9 @@ def load_text() -> str:
         return f"load average unknown, {os.cpu_count()} cores"
 
 
-def run(robot_names, solver_names=None, out=sys.stdout, **kw) -> dict:
-    """Run the bench; print the tables to ``out``; return every measurement."""
+def run(robot_names, solver_names=None, out=None, **kw) -> dict:
+    """Run the bench; print the tables to ``out`` (default: sys.stdout at call time); return every measurement."""
+    out = sys.stdout if out is None else out
     opts = dict(DEFAULTS)
     unknown = set(kw) - set(opts)
     if unknown:
