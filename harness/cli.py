@@ -94,7 +94,7 @@ def _names(text):
 
 
 RUN_RESULT_OPTIONS = ("robots", "solvers", "suites", "n", "seed", "start", "tol_pos", "tol_rot", "strict", "quick",
-                      "timeout", "max_iters", "batch", "executor", "scheduler", "out")
+                      "timeout", "max_iters", "batch", "out")
 
 
 def add_run(sub) -> None:
@@ -199,14 +199,16 @@ def run_config(args):
 
 
 def resume_config(args):
-    """(RunConfig, out Path) of ``--resume DIR``: the run's own arguments, with --workers if given."""
+    """(RunConfig, out Path) of ``--resume DIR``: the run's own arguments, with --workers, --executor and
+    --scheduler if given (where trials run does not change them)."""
     import json
 
     from harness import runner
 
     given = [o for o in RUN_RESULT_OPTIONS if getattr(args, o, None) not in (None, False)]
     if given:
-        raise InputError(f"--resume continues a run with its own arguments; only --workers may be given with it "
+        raise InputError(f"--resume continues a run with its own arguments; only --workers, --executor and "
+                         f"--scheduler may be given with it "
                          f"(got --{given[0].replace('_', '-')})")
     out = Path(args.resume)
     meta_path = out / "run.json"
@@ -220,6 +222,12 @@ def resume_config(args):
     runner.load_plugins()
     if args.workers:
         cfg_d["workers"] = args.workers
+    if args.executor:
+        cfg_d["executor"] = args.executor
+        if args.executor != "dask":
+            cfg_d["scheduler"] = None
+    if args.scheduler is not None:
+        cfg_d["scheduler"] = args.scheduler
     try:
         cfg = runner.RunConfig.from_dict(cfg_d)
     except (TypeError, KeyError) as e:

@@ -190,12 +190,13 @@ def test_report_of_a_directory_that_is_not_a_run_exits_2(tmp_path, capsys):
 
 
 def test_resume_refuses_other_options_and_non_runs(tmp_path, capsys):
-    """--resume takes the run's own arguments (only --workers besides) and needs a run directory."""
+    """--resume takes the run's own arguments (only --workers, --executor, --scheduler besides) and needs a run
+    directory."""
     rc, _, err = _run_cli(["run", "--resume", str(tmp_path)], capsys)
     assert (rc, err) == (2, f"ikbench: error: --resume {tmp_path}: not a run directory (no run.json)\n")
     rc, _, err = _run_cli(["run", "--resume", str(tmp_path), "--n", "5"], capsys)
-    assert (rc, err) == (2, "ikbench: error: --resume continues a run with its own arguments; only --workers may "
-                            "be given with it (got --n)\n")
+    assert (rc, err) == (2, "ikbench: error: --resume continues a run with its own arguments; only --workers, "
+                            "--executor and --scheduler may be given with it (got --n)\n")
 
 
 def test_a_plugin_that_cannot_be_imported_is_bad_input(tmp_path, capsys, monkeypatch):

@@ -194,17 +194,18 @@ def test_missing_distributed_names_the_extra(monkeypatch, tmp_path, capsys):
     assert not out.exists()
 
 
-def test_ctrl_c_then_resume_on_dask_gives_the_local_trials(reference, tmp_path):
-    """SIGINT to `ikbench run --executor dask` mid-run: exit 130, run.json interrupted, the LocalCluster shut
-    down; `--resume` (on Dask again, from run.json) runs only the missing trials and ends with the local
-    trials.csv."""
+@pytest.mark.parametrize("start, resume", [("dask", []), ("local", ["--executor", "dask", "--workers", "2"])],
+                         ids=["dask-then-dask", "local-then-dask"])
+def test_ctrl_c_then_resume_on_dask_gives_the_local_trials(start, resume, reference, tmp_path):
+    """SIGINT mid-run (on Dask, or locally): exit 130, run.json interrupted; `--resume` on Dask (from run.json, or
+    moved there with --executor dask) runs only the missing trials and ends with the local trials.csv."""
     tests = os.path.dirname(os.path.abspath(__file__))
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (tests, os.environ.get("PYTHONPATH", "")) if p),
                IKBENCH_PLUGINS="faulty_solvers")
     out = tmp_path / "interrupted"
     p = subprocess.Popen([sys.executable, "-m", "harness.cli", "run", "--robots", "planar2", "--solvers",
                           "dls,fault-slow", "--suites", "reachable,trajectory", "--n", "8", "--seed", "3",
-                          "--max-iters", "100", "--workers", "2", "--executor", "dask", "--out", str(out),
+                          "--max-iters", "100", "--workers", "2", "--executor", start, "--out", str(out),
                           "--no-progress"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          start_new_session=True)
     journal = out / runner.JOURNAL
@@ -221,13 +222,14 @@ def test_ctrl_c_then_resume_on_dask_gives_the_local_trials(reference, tmp_path):
     assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
     done = sum(q.read_text().count("\n") for q in journal.glob("*.trials.csv"))
     assert done < 32
-    r = subprocess.run([sys.executable, "-m", "harness.cli", "run", "--resume", str(out), "--no-progress"], env=env,
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run([sys.executable, "-m", "harness.cli", "run", "--resume", str(out), *resume, "--no-progress"],
+                       env=env, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert f"({32 - done} trials in " in r.stderr
     _assert_same_trials(out, reference)
     meta = json.loads((out / "run.json").read_text())
-    assert meta["status"] == "complete" and [s["session"] for s in meta["dask"]["sessions"]] == [0, 1]
+    assert meta["status"] == "complete"
+    assert [s["session"] for s in meta["dask"]["sessions"]] == ([0, 1] if start == "dask" else [1])
     assert {w["session"] for w in meta["calibration"]["workers"]} == {0, 1}
 
 
