@@ -811,7 +811,8 @@ def _run(cfg: RunConfig, out, resume: bool, progress: bool, schedule) -> RunOutc
         if stored != now_plan:
             raise RunError(f"cannot resume {out}: its combinations differ from what runs here now "
                            f"(solvers available then and now differ)")
-        meta["sessions"] = meta.get("sessions", []) + [{"start": _now(), "workers": cfg.workers}]
+        meta["sessions"] = meta.get("sessions", []) + [{"start": _now(), "workers": cfg.workers,
+                                                    "git": _git_commit()}]
     else:
         out.mkdir(parents=True, exist_ok=True)
         meta = {
