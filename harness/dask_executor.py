@@ -37,6 +37,7 @@ import os
 import queue
 import threading
 import time
+import uuid
 from pathlib import Path
 
 from robots.errors import RunError
@@ -98,7 +99,7 @@ def check_address(address: str, source: str = "--scheduler") -> None:
 
 # --- on a worker ---------------------------------------------------------------------------------
 
-_STATES: dict = {}  # (run key, thread id) -> runner.WorkerState, in each worker process
+_STATES: dict = {}  # (run key, thread id) -> (runner.WorkerState, sessions seen), in each worker process
 _STATES_LOCK = threading.Lock()
 
 
@@ -106,19 +107,22 @@ def _run_key(cfg_dict: dict, modules: list[str]) -> tuple[str, int]:
     return json.dumps([cfg_dict, modules], sort_keys=True), threading.get_ident()
 
 
-def _state(cfg_dict: dict, modules: list[str]) -> tuple[runner.WorkerState, bool]:
-    """This worker thread's state for the run (built on first use: True), dropping older runs' states."""
+def _state(cfg_dict: dict, modules: list[str], session: str) -> tuple[runner.WorkerState, bool]:
+    """This worker thread's state for the run (built on first use, dropping older runs' states), and
+    whether ``session`` is new to it (its calibration is then reported)."""
     key = _run_key(cfg_dict, modules)
     with _STATES_LOCK:
-        st = _STATES.get(key)
-    if st is not None:
-        return st, False
-    st = runner.WorkerState(runner.RunConfig.from_dict(cfg_dict), modules)
-    with _STATES_LOCK:
-        for k in [k for k in _STATES if k[1] == key[1]]:
-            del _STATES[k]
-        _STATES[key] = st
-    return st, True
+        entry = _STATES.get(key)
+    if entry is None:
+        entry = (runner.WorkerState(runner.RunConfig.from_dict(cfg_dict), modules), set())
+        with _STATES_LOCK:
+            for k in [k for k in _STATES if k[1] == key[1]]:
+                del _STATES[k]
+            _STATES[key] = entry
+    st, sessions = entry
+    new = session not in sessions
+    sessions.add(session)
+    return st, new
 
 
 def _worker_address() -> str:
@@ -130,7 +134,7 @@ def _worker_address() -> str:
         return "local"
 
 
-def run_chunk(cfg_dict: dict, modules: list[str], combo: tuple, indices: list[int]) -> dict:
+def run_chunk(cfg_dict: dict, modules: list[str], combo: tuple, indices: list[int], session: str = "") -> dict:
     """A Dask task: run one unit of trials on this worker with the runner's own code.
 
     The unit runs in a thread of its own while this task watches the solves: one that overruns
@@ -142,6 +146,8 @@ def run_chunk(cfg_dict: dict, modules: list[str], combo: tuple, indices: list[in
         modules: modules to import on the worker (plugins, the solvers' modules).
         combo: (index, robot, solver, suite) of the combination.
         indices: its trial indices to run.
+        session: a token of the run session: the worker's calibration is returned with the first
+            chunk of each session (a warm worker of an existing cluster keeps its state across runs).
 
     Returns:
         {"worker": name of this worker process and thread, "address": the worker's address,
@@ -149,8 +155,10 @@ def run_chunk(cfg_dict: dict, modules: list[str], combo: tuple, indices: list[in
         None, "rows": [(index, row, history rows, frame rows)], "lost": [(index, text)], "hung":
         (index, seconds) of an abandoned solve or None, "rest": indices not run because of it}.
     """
-    st, fresh = _state(cfg_dict, modules)
-    cal = st.calibration if fresh else st.recalibrate_if_due()
+    st, new_session = _state(cfg_dict, modules, session)
+    cal = st.recalibrate_if_due()
+    if new_session:
+        cal = st.calibration
     cfg = st.cfg
     limit = cfg.timeout + max(runner.HARD_LIMIT_GRACE, cfg.timeout)  # [s]
     msgs: queue.SimpleQueue = queue.SimpleQueue()
@@ -263,13 +271,14 @@ class DaskExecutor:
         dask_meta["sessions"].append({"session": session, "scheduler": self.address, "from": self.source,
                                       "threads": nthreads, "workers": {}})
         names: dict[str, int] = {}
+        token = uuid.uuid4().hex
         queue = as_completed(loop=self.client.loop)
         pending: dict = {}  # future -> (combo, indices, attempts)
         limit = max(4, IN_FLIGHT_PER_THREAD * nthreads)
 
         def submit(combo, indices, attempts=0):
             f = self.client.submit(run_chunk, cfg_dict, modules, (combo.index, combo.robot, combo.solver, combo.suite),
-                                   list(indices), pure=False)
+                                   list(indices), token, pure=False)
             pending[f] = (combo, list(indices), attempts)
             queue.add(f)
 
