@@ -25,13 +25,53 @@ from ..base import IKResult, Solver
 PEERS_HINT = "pip install 'ikbench[peers]'"
 
 
+@contextmanager
+def _quiet_c_output():
+    """Silence what C code writes to file descriptors 1 and 2 while a peer is imported: pybullet
+    prints its build time from its module init, into ``ikbench list`` and every run's log.
+    Python-level output is flushed first; an ImportError still propagates as an exception."""
+    streams = []
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            streams.append((stream, stream.fileno()))
+        except (AttributeError, OSError, ValueError):  # captured or replaced: nothing to guard
+            pass
+    if not streams:
+        yield
+        return
+    import ctypes
+
+    libc = ctypes.CDLL(None)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    saved = []
+    try:
+        for stream, fd in streams:
+            stream.flush()
+            saved.append((fd, os.dup(fd)))
+            os.dup2(devnull, fd)
+        yield
+    finally:
+        libc.fflush(None)
+        for fd, copy in saved:
+            os.dup2(copy, fd)
+            os.close(copy)
+        os.close(devnull)
+
+
+def _import(module: str):
+    if sys.modules.get(module) is not None:  # imported already (None: blocked, import raises)
+        return sys.modules[module]
+    with _quiet_c_output():
+        return importlib.import_module(module)
+
+
 def import_peer(module: str, hint: str = PEERS_HINT, solver: str = ""):
     """Import a peer library, or raise PeerUnavailableError carrying the pip command.
 
     The message reads "solver 'ikpy' needs ikpy, which is not installed; pip install 'ikbench[peers]'".
     """
     try:
-        return importlib.import_module(module)
+        return _import(module)
     except ImportError:
         who = f"solver {solver!r}" if solver else "this solver"
         raise PeerUnavailableError(f"{who} needs {module}, which is not installed; {hint}") from None
@@ -41,7 +81,7 @@ def peer_available(modules: tuple[str, ...], hint: str = PEERS_HINT) -> tuple[bo
     """(True, "") when every module imports; else (False, the pip command)."""
     for module in modules:
         try:
-            importlib.import_module(module)
+            _import(module)
         except ImportError:
             return False, hint
     return True, ""
