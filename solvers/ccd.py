@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from robots.spatial import so3_exp, so3_log
+from robots.spatial import so3_log
 
 from .base import (FULL_TURN, LIMIT_MODES, IKResult, Param, Solver, full_turn_hinges, nonnegative, one_of,
                    register)
@@ -53,14 +53,18 @@ class CCD(Solver):
 
     def solve(self, kin, target, q0, tol_pos=1e-4, tol_rot=1e-3, max_iters=200, *, seed=None, record=True,
               deadline_ns=None):
+        # The sweep works on plain Python floats: its vectors have 3 entries, where a numpy call
+        # costs more than the arithmetic (about 10x a float operation), and it is sequential.
         n = kin.dof
         lo, hi = kin.joint_limits[:, 0], kin.joint_limits[:, 1]
+        lo_l, hi_l = lo.tolist(), hi.tolist()
         clamp = self.limits != "ignore"
-        turn = np.zeros(n, dtype=bool)
+        turn = [False] * n
         if self.limits == "wrap":
             t = full_turn_hinges(kin)
             if t is not None:
-                turn[t] = True
+                for j in t.tolist():
+                    turn[j] = True
         position_only = kin.position_only
         rows = list(kin.task_rows)
         wo = 0.0 if position_only else float(self.rot_weight)
@@ -70,11 +74,14 @@ class CCD(Solver):
         if clamp:
             np.clip(q, lo, hi, out=q)
         G, Rg = target.p, target.R
+        gx, gy, gz = (float(v) for v in G)
+        (g00, g01, g02), (g10, g11, g12), (g20, g21, g22) = np.asarray(Rg, dtype=float).tolist()
         hist = np.zeros((max_iters + 1, 3)) if record else None
         w6 = np.ones(6)
         w6[3:] = wo
         status, message, it = "max_iters", "", 0
         e6 = np.zeros(6)
+        sin, cos, atan2, floor = math.sin, math.cos, math.atan2, math.floor
         while True:
             p, R, J6 = kin.fk_jacobian(q)
             e6[:3] = G - p
@@ -95,57 +102,104 @@ class CCD(Solver):
             if deadline_ns is not None and time.perf_counter_ns() > deadline_ns:
                 status, message = "timeout", "per-solve time budget exceeded"
                 break
-            A = J6[3:].T.copy()  # (n, 3) joint axes (zero for a slide)
-            Jl = J6[:3].T
-            slide = np.einsum("ij,ij->i", A, A) < 0.25
-            A[slide] = Jl[slide]  # a slide's axis is its linear column
-            V = np.cross(Jl, A)  # (E - o)_perp for each hinge
-            E = p.copy()
-            Rc = R.copy()
+            # A[j]: joint j's world axis (a slide's is its linear column); V[j] = (E - o_j)_perp = J_lin,j x a.
+            A, V, slide = J6[3:].T.tolist(), [], []
+            for j, (lx, ly, lz) in enumerate(J6[:3].T.tolist()):
+                ax, ay, az = A[j]
+                s = ax * ax + ay * ay + az * az < 0.25
+                if s:
+                    A[j] = [lx, ly, lz]
+                    ax, ay, az = lx, ly, lz
+                slide.append(s)
+                V.append([ly * az - lz * ay, lz * ax - lx * az, lx * ay - ly * ax])
+            ex, ey, ez = p.tolist()
+            (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = R.tolist()
             if importance:
                 order = np.argsort(-np.abs(J6[rows].T @ (w6[rows] * e6[rows])), kind="stable").tolist()
             else:
                 order = reverse
             q_start = q.copy()
+            qs = q.tolist()
             for j in order:
-                a = A[j]
-                d = G - E
+                ax, ay, az = A[j]
+                dx, dy, dz = gx - ex, gy - ey, gz - ez
+                ad = ax * dx + ay * dy + az * dz
                 if slide[j]:
-                    step = float(a @ d)
+                    step = ad
                 else:
-                    vh = V[j]
-                    vd = vh + d - a * float(a @ d)
-                    K = float(vd @ vh)
-                    S = float(a @ np.cross(vh, vd))
+                    hx, hy, hz = V[j]
+                    vx, vy, vz = hx + dx - ax * ad, hy + dy - ay * ad, hz + dz - az * ad
+                    K = vx * hx + vy * hy + vz * hz
+                    S = ax * (hy * vz - hz * vy) + ay * (hz * vx - hx * vz) + az * (hx * vy - hy * vx)
                     if wo > 0.0:
-                        ua = a @ Rc  # a . u_c for each column c
-                        ga = a @ Rg
-                        K += wo * (float(np.einsum("ij,ij->", Rg, Rc)) - float(ga @ ua))
-                        S += wo * float(a @ np.cross(Rc.T, Rg.T).sum(axis=0))
-                    step = math.atan2(S, K)
-                new = q[j] + step
-                if turn[j] and (new > hi[j] or new < lo[j]):
-                    new -= FULL_TURN * math.floor((new - lo[j]) / FULL_TURN)
+                        # u_c: column c of the current rotation, u_c^goal: of the goal's.
+                        ua0 = ax * c00 + ay * c10 + az * c20
+                        ua1 = ax * c01 + ay * c11 + az * c21
+                        ua2 = ax * c02 + ay * c12 + az * c22
+                        ga0 = ax * g00 + ay * g10 + az * g20
+                        ga1 = ax * g01 + ay * g11 + az * g21
+                        ga2 = ax * g02 + ay * g12 + az * g22
+                        dot = (g00 * c00 + g01 * c01 + g02 * c02 + g10 * c10 + g11 * c11 + g12 * c12
+                               + g20 * c20 + g21 * c21 + g22 * c22)
+                        K += wo * (dot - (ga0 * ua0 + ga1 * ua1 + ga2 * ua2))
+                        sx = (c10 * g20 - c20 * g10) + (c11 * g21 - c21 * g11) + (c12 * g22 - c22 * g12)
+                        sy = (c20 * g00 - c00 * g20) + (c21 * g01 - c01 * g21) + (c22 * g02 - c02 * g22)
+                        sz = (c00 * g10 - c10 * g00) + (c01 * g11 - c11 * g01) + (c02 * g12 - c12 * g02)
+                        S += wo * (ax * sx + ay * sy + az * sz)
+                    step = atan2(S, K)
+                qj = qs[j]
+                new = qj + step
+                if turn[j] and (new > hi_l[j] or new < lo_l[j]):
+                    new -= FULL_TURN * floor((new - lo_l[j]) / FULL_TURN)
                 if clamp:
-                    new = min(hi[j], max(lo[j], new))
-                step = new - q[j]
-                q[j] = new
+                    new = min(hi_l[j], max(lo_l[j], new))
+                step = new - qj
+                qs[j] = new
                 if step == 0.0:
                     continue
                 if slide[j]:
-                    dE = a * step
-                    E += dE
+                    tx, ty, tz = ax * step, ay * step, az * step
                 else:
-                    Rot = so3_exp(a * step)
-                    dE = Rot @ V[j] - V[j]
-                    E += dE
-                    Rc = Rot @ Rc
-                    if j + 1 < n:
-                        A[j + 1:] = A[j + 1:] @ Rot.T
-                        V[j + 1:] = V[j + 1:] @ Rot.T
-                if j > 0:  # proximal lever arms: (E - o_k)_perp changes by dE_perp
-                    Ak = A[:j]
-                    V[:j] += dE - Ak * (Ak @ dE)[:, None]
+                    # Rot = so3_exp(a * step) (Rodrigues), as 9 floats
+                    wx, wy, wz = ax * step, ay * step, az * step
+                    angle = math.sqrt(wx * wx + wy * wy + wz * wz)
+                    if angle < 1e-12:
+                        r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, -wz, wy, wz, 1.0, -wx, -wy, wx, 1.0
+                    else:
+                        kx, ky, kz = wx / angle, wy / angle, wz / angle
+                        sn, cs = sin(angle), 1.0 - cos(angle)
+                        r00 = 1.0 + cs * -(ky * ky + kz * kz)
+                        r11 = 1.0 + cs * -(kx * kx + kz * kz)
+                        r22 = 1.0 + cs * -(kx * kx + ky * ky)
+                        r01 = -sn * kz + cs * (kx * ky)
+                        r10 = sn * kz + cs * (kx * ky)
+                        r02 = sn * ky + cs * (kx * kz)
+                        r20 = -sn * ky + cs * (kx * kz)
+                        r12 = -sn * kx + cs * (ky * kz)
+                        r21 = sn * kx + cs * (ky * kz)
+                    tx = r00 * hx + r01 * hy + r02 * hz - hx
+                    ty = r10 * hx + r11 * hy + r12 * hz - hy
+                    tz = r20 * hx + r21 * hy + r22 * hz - hz
+                    c00, c10, c20 = r00 * c00 + r01 * c10 + r02 * c20, r10 * c00 + r11 * c10 + r12 * c20, \
+                        r20 * c00 + r21 * c10 + r22 * c20
+                    c01, c11, c21 = r00 * c01 + r01 * c11 + r02 * c21, r10 * c01 + r11 * c11 + r12 * c21, \
+                        r20 * c01 + r21 * c11 + r22 * c21
+                    c02, c12, c22 = r00 * c02 + r01 * c12 + r02 * c22, r10 * c02 + r11 * c12 + r12 * c22, \
+                        r20 * c02 + r21 * c12 + r22 * c22
+                    for k in range(j + 1, n):  # distal axes and lever arms turn with the joint
+                        bx, by, bz = A[k]
+                        A[k] = [r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz,
+                                r20 * bx + r21 * by + r22 * bz]
+                        bx, by, bz = V[k]
+                        V[k] = [r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz,
+                                r20 * bx + r21 * by + r22 * bz]
+                ex, ey, ez = ex + tx, ey + ty, ez + tz  # dE = (tx, ty, tz)
+                for k in range(j):  # proximal lever arms: (E - o_k)_perp changes by dE_perp
+                    bx, by, bz = A[k]
+                    t = bx * tx + by * ty + bz * tz
+                    vk = V[k]
+                    V[k] = [vk[0] + (tx - bx * t), vk[1] + (ty - by * t), vk[2] + (tz - bz * t)]
+            q[:] = qs
             dq = q - q_start
             nrm = math.sqrt(float(dq @ dq))
             if not math.isfinite(nrm):

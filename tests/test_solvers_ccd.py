@@ -95,3 +95,86 @@ def test_ccd_keeps_the_limits_and_respects_a_deadline():
         assert k.within_limits(res.q)
     res = solvers.make("ccd").solve(k, target, k.home, deadline_ns=0)
     assert res.status == "timeout" and res.iterations == 0
+
+
+def _reference_ccd(k, target, q0, rot_weight=0.1, order="reverse", limits="wrap", max_iters=40):
+    """The sweep as first written, on numpy 3-vectors (kept to check the float rewrite): (q, pos_err per sweep)."""
+    from solvers.base import FULL_TURN, full_turn_hinges
+    n = k.dof
+    lo, hi = k.joint_limits[:, 0], k.joint_limits[:, 1]
+    clamp = limits != "ignore"
+    turn = np.zeros(n, dtype=bool)
+    t = full_turn_hinges(k) if limits == "wrap" else None
+    if t is not None:
+        turn[t] = True
+    rows = list(k.task_rows)
+    wo = 0.0 if k.position_only else rot_weight
+    w6 = np.ones(6)
+    w6[3:] = wo
+    q = np.clip(np.array(q0, dtype=float), lo, hi) if clamp else np.array(q0, dtype=float)
+    G, Rg = target.p, target.R
+    errs = []
+    for _ in range(max_iters):
+        p, R, J6 = k.fk_jacobian(q)
+        e6 = np.concatenate([G - p, np.zeros(3) if k.position_only else so3_log(Rg @ R.T)])
+        errs.append(float(np.linalg.norm(e6[:3])))
+        A = J6[3:].T.copy()
+        Jl = J6[:3].T
+        slide = np.einsum("ij,ij->i", A, A) < 0.25
+        A[slide] = Jl[slide]
+        V = np.cross(Jl, A)
+        E, Rc = p.copy(), R.copy()
+        if order == "importance":
+            seq = np.argsort(-np.abs(J6[rows].T @ (w6[rows] * e6[rows])), kind="stable").tolist()
+        else:
+            seq = list(range(n - 1, -1, -1))
+        for j in seq:
+            a, d = A[j], G - E
+            if slide[j]:
+                step = float(a @ d)
+            else:
+                vh = V[j]
+                vd = vh + d - a * float(a @ d)
+                K, S = float(vd @ vh), float(a @ np.cross(vh, vd))
+                if wo > 0.0:
+                    K += wo * (float(np.einsum("ij,ij->", Rg, Rc)) - float((a @ Rg) @ (a @ Rc)))
+                    S += wo * float(a @ np.cross(Rc.T, Rg.T).sum(axis=0))
+                step = math.atan2(S, K)
+            new = q[j] + step
+            if turn[j] and (new > hi[j] or new < lo[j]):
+                new -= FULL_TURN * math.floor((new - lo[j]) / FULL_TURN)
+            if clamp:
+                new = min(hi[j], max(lo[j], new))
+            step, q[j] = new - q[j], new
+            if step == 0.0:
+                continue
+            if slide[j]:
+                dE = a * step
+            else:
+                Rot = so3_exp(a * step)
+                dE = Rot @ V[j] - V[j]
+                Rc = Rot @ Rc
+                A[j + 1:] = A[j + 1:] @ Rot.T
+                V[j + 1:] = V[j + 1:] @ Rot.T
+            E = E + dE
+            V[:j] += dE - A[:j] * (A[:j] @ dE)[:, None]
+    return q, errs
+
+
+def test_float_sweep_gives_the_same_iterates_as_the_numpy_reference():
+    """On every robot, both orders and all limit modes, 40 sweeps from seeded random starts: the same q (to 1e-12
+    rad) and the same position error per sweep as the numpy-vector reference implementation above."""
+    checked = 0
+    rng = np.random.default_rng(7)
+    for name in robots.names():
+        k = kin(name)
+        for params in ({}, {"order": "importance"}, {"limits": "ignore"}, {"limits": "clamp", "rot_weight": 0.5}):
+            target = Pose(*k.fk(k.robot.random_q(rng)))
+            q0 = k.robot.random_q(rng) + (0.5 if params.get("limits") == "ignore" else 0.0)
+            res = solvers.make("ccd", **params).solve(k, target, q0, tol_pos=0.0, tol_rot=0.0, max_iters=40)
+            assert res.iterations == 40 or res.pos_err == 0.0  # an exact solution ends it early (planar2)
+            q_ref, errs = _reference_ccd(k, target, q0, max_iters=res.iterations, **params)
+            np.testing.assert_allclose(res.q, q_ref, rtol=0, atol=1e-12, err_msg=f"{name} {params}")
+            np.testing.assert_allclose(res.history[:-1, 0], errs, rtol=0, atol=1e-12, err_msg=f"{name} {params}")
+            checked += res.iterations
+    assert checked > 600
