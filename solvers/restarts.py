@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 
@@ -19,6 +20,52 @@ reachable targets from random starts when it converges at all, so a longer attem
 at a joint limit that a fresh start escapes."""
 
 
+PATIENCE = 20
+"""Default number of consecutive attempts without a better minimum after which the search ends as
+"unreachable" (when the best error is still over ``FAR`` tolerances). Chosen on restarts(lm) from
+random starts at 1e-5 m / 1e-4 rad: on 1500 reachable panda, ur5e and iiwa7 targets the longest run
+of non-improving attempts before a success was 11 (a panda target that needed 22 attempts)."""
+PATIENCE_RTOL = 0.01
+"""An attempt improves on the best when its score is below (1 - PATIENCE_RTOL) times the best's."""
+FAR = 100.0
+"""The patience stop applies only while the best score max(pos_err / tol_pos, rot_err / tol_rot) exceeds this."""
+
+
+@functools.lru_cache(maxsize=64)
+def reach_bound(chain) -> tuple[np.ndarray, float] | None:
+    """A point c (3,) [m] and a radius B [m] with |p_ee(q) - c| <= B for every q; None if the chain has a slide.
+
+    c is the projection of joint 2's anchor on joint 1's axis (joint 1's anchor for a one-joint
+    chain), and, with o_k the anchor of hinge k and s the end-effector site,
+
+        B = |o_2 - c| + sum_{k=2}^{n-1} |o_{k+1} - o_k| + |s - o_n|.
+
+    Each term is the same in every configuration: o_{k+1} and o_k are both fixed to the body
+    that hinge k turns about an axis through o_k (and c is a fixed point of joint 1's axis), so
+    the triangle inequality bounds the distance. A slide changes such a distance, so no bound.
+    Computed at the reference configuration qpos0, by walking ``chain.links``.
+    """
+    P, R = np.zeros(3), np.eye(3)
+    anchors, axes = [], []
+    for link in chain.links:
+        P = P + R @ link.pos
+        R = R @ link.R
+        if link.joint == "slide":
+            return None
+        if link.joint == "hinge":  # at qpos0 the joint adds no motion
+            anchors.append(P + R @ link.anchor)
+            axes.append(R @ link.axis)
+    if not anchors:
+        return None
+    ee = P + R @ chain.site_pos
+    a1, x1 = anchors[0], axes[0]
+    c = a1 if len(anchors) < 2 else a1 + x1 * float((anchors[1] - a1) @ x1)
+    pts = [c] + anchors[1:] + [ee]
+    B = float(sum(np.linalg.norm(b - a) for a, b in zip(pts[:-1], pts[1:])))
+    c.setflags(write=False)
+    return c, B
+
+
 def _count_ok(x) -> bool:
     return isinstance(x, (int, np.integer)) and not isinstance(x, bool) and x >= 0
 
@@ -32,8 +79,17 @@ class Restarts(Solver):
     Each attempt runs the inner solver with min(max_iters, ``attempt_iters``) iterations (per
     attempt, as the Robotics Toolbox's ``ilimit``), a seed drawn from the same generator, and a deadline that is the
     earlier of the caller's ``deadline_ns`` and the start plus ``time_budget``. The loop stops at
-    the first success, after ``count`` restarts, when the time is up, or when the inner solver
-    reports "unreachable" (a proof that no start helps, e.g. the analytic solver's).
+    the first success, after ``count`` restarts, when the time is up, when the inner solver
+    reports "unreachable" (a proof that no start helps, e.g. the analytic solver's), or with
+    status "unreachable" on one of two early stops for targets outside the workspace:
+
+    * reach certificate (``reach_check=True``, all-hinge chains only): after the first attempt,
+      when the target position lies farther than B + tol_pos from c (see :func:`reach_bound`;
+      distance over the task's position rows), no configuration comes within tol_pos: a proof.
+    * patience (``patience`` = k > 0): k consecutive attempts without a better minimum (score
+      below (1 - PATIENCE_RTOL) times the best) while the best is over FAR tolerances. Not a
+      proof: random starts keep landing in basins already found, so the target is almost surely
+      outside the workspace. On reachable targets a success comes much sooner (see PATIENCE).
 
     The result: the successful attempt, or else the best one (smallest max(pos_err / tol_pos,
     rot_err / tol_rot)); ``iterations`` is the total over all attempts; ``restarts`` the
@@ -44,8 +100,8 @@ class Restarts(Solver):
 
     Parameters: ``inner`` (a registered solver's name other than "restarts"), ``inner_params``
     (a dict of the inner solver's parameters, validated by it), ``count`` (restarts, >= 0),
-    ``attempt_iters`` (> 0), and
-    ``time_budget`` [s] (> 0, inf for none).
+    ``attempt_iters`` (> 0), ``time_budget`` [s] (> 0, inf for none), ``reach_check`` (bool) and
+    ``patience`` (>= 0, 0 disables).
     """
 
     name = "restarts"
@@ -62,6 +118,10 @@ class Restarts(Solver):
                                "iteration cap of one attempt (at most max_iters)"),
         "time_budget": Param(math.inf, positive_or_inf, "> 0 [s] (inf for none)",
                              "wall-time budget of the whole search [s]"),
+        "reach_check": Param(True, lambda x: isinstance(x, bool), "True or False",
+                             "end as 'unreachable' when the target lies beyond the chain's reach bound"),
+        "patience": Param(PATIENCE, _count_ok, "an integer >= 0 (0 disables)",
+                          "end as 'unreachable' after this many attempts without a better minimum"),
     }
 
     def validate(self):
@@ -96,6 +156,15 @@ class Restarts(Solver):
         total, hists, attempts = 0, [], 0
         caller_timeout = False
         qk = np.array(q0, dtype=float)
+        beyond = 0.0  # how far the target lies outside the reach bound [m] (0: inside or no bound)
+        if self.reach_check:
+            rb = reach_bound(kin.robot.chain())
+            if rb is not None:
+                rows = [r for r in kin.task_rows if r < 3]
+                d = target.p[rows] - rb[0][rows]
+                beyond = math.sqrt(float(d @ d)) - rb[1]
+        certified = beyond > tol_pos
+        stale, ref_score, stop_why = 0, math.inf, ""
         while True:
             sub_seed = int(rng.integers(0, 2**63 - 1))
             res = inner.solve(kin, target, qk, tol_pos, tol_rot, per_attempt, seed=sub_seed, record=record,
@@ -109,6 +178,17 @@ class Restarts(Solver):
                 best, best_score = res, score
             if res.success or res.status == "unreachable":
                 break
+            if certified:
+                stop_why = f"the target lies {beyond:.6g} m beyond the reach bound of the chain"
+                break
+            if score < ref_score * (1.0 - PATIENCE_RTOL):
+                stale, ref_score = 0, score
+            else:
+                stale += 1
+            if self.patience and stale >= self.patience and best_score > FAR:
+                stop_why = (f"{stale} attempts without a better minimum; the target is almost surely outside the "
+                            f"workspace")
+                break
             now = time.perf_counter_ns()
             if deadline_ns is not None and now > deadline_ns:
                 caller_timeout = True
@@ -120,6 +200,8 @@ class Restarts(Solver):
             status, message = "converged", best.message
         elif caller_timeout:
             status, message = "timeout", "per-solve time budget exceeded"
+        elif stop_why:
+            status, message = "unreachable", f"no success in {attempts} attempt(s): {stop_why}"
         else:
             status = "max_iters" if best.status == "timeout" else best.status
             message = f"no success in {attempts} attempt(s); best: {best.status}"
