@@ -45,6 +45,8 @@ BAD = [
     ("restarts", "count", 2.5, "an integer >= 0"),
     ("restarts", "attempt_iters", 0, "an integer > 0"),
     ("restarts", "time_budget", 0.0, "> 0 [s] (inf for none)"),
+    ("restarts", "reach_check", 1, "True or False"),
+    ("restarts", "patience", -1, "an integer >= 0 (0 disables)"),
 ]
 
 MINE = ["alt-jacobian", "analytic", "ccd", "dls", "dls-adaptive", "jacobian-inverse", "jacobian-transpose", "lm",
