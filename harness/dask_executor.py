@@ -23,7 +23,10 @@ Faults: a task whose worker process dies is run again by the scheduler on anothe
 (Dask reschedules the tasks of a lost worker), so killing a worker loses no trials. A task
 that kills ``allowed-failures + 1`` workers (the scheduler's ``KilledWorker``) is split into
 one task per trial; a single trial that still kills its workers is recorded as an error row,
-so a trial that crashes its worker costs only itself and the run finishes.
+so a trial that crashes its worker costs only itself and the run finishes. A solve that
+ignores its deadline past the hard limit (timeout + max(grace, timeout), as locally) is
+abandoned by its task, recorded with status ``timeout``, and its worker process restarted
+(``Client.restart_workers``; the worker needs a nanny, the default of ``dask worker``).
 
 Determinism: the rows depend only on (seed, robot, suite, index), as in a local run; the
 same arguments give the same trials.csv apart from the time columns on either executor.
@@ -216,6 +219,9 @@ class DaskExecutor:
     def __init__(self, cfg: runner.RunConfig):
         distributed = require()
         self.cluster = None
+        # The client logs a lost scheduler with tracebacks; the run reports it in one line itself.
+        self._client_log = logging.getLogger("distributed.client")
+        self._client_level = self._client_log.level
         self.address, self.source = scheduler_address(cfg)
         if self.address is None:
             import dask
@@ -225,6 +231,7 @@ class DaskExecutor:
                                                         dashboard_address=":0", silence_logs=logging.ERROR)
             self.client = distributed.Client(self.cluster, set_as_default=False)
             self.address = self.cluster.scheduler_address
+            self._client_log.setLevel(logging.CRITICAL)
             return
         check_address(self.address, self.source)
         try:
@@ -232,6 +239,7 @@ class DaskExecutor:
         except (OSError, TimeoutError):
             raise RunError(f"cannot reach a Dask scheduler at {self.address} (from {self.source}) within "
                            f"{CONNECT_TIMEOUT:g} s; start one with: dask scheduler") from None
+        self._client_log.setLevel(logging.CRITICAL)
 
     def close(self) -> None:
         """Disconnect, and stop the LocalCluster if this executor started it."""
@@ -241,6 +249,7 @@ class DaskExecutor:
             if self.cluster is not None:
                 self.cluster.close()
                 self.cluster = None
+            self._client_log.setLevel(self._client_level)
 
     def restart(self, address: str) -> str:
         """Restart the worker process at ``address`` (its nanny starts a fresh one); what was done, for the row."""
@@ -272,15 +281,23 @@ class DaskExecutor:
                                       "threads": nthreads, "workers": {}})
         names: dict[str, int] = {}
         token = uuid.uuid4().hex
-        queue = as_completed(loop=self.client.loop)
+        finished = as_completed(loop=self.client.loop)
         pending: dict = {}  # future -> (combo, indices, attempts)
         limit = max(4, IN_FLIGHT_PER_THREAD * nthreads)
 
+        def lost(why: str) -> RunError:
+            return RunError(f"lost the Dask scheduler at {self.address} ({why}); once it is back, continue with: "
+                            f"ikbench run --resume {meta_path.parent}")
+
         def submit(combo, indices, attempts=0):
-            f = self.client.submit(run_chunk, cfg_dict, modules, (combo.index, combo.robot, combo.solver, combo.suite),
-                                   list(indices), token, pure=False)
+            try:
+                f = self.client.submit(run_chunk, cfg_dict, modules,
+                                       (combo.index, combo.robot, combo.solver, combo.suite), list(indices), token,
+                                       pure=False)
+            except OSError as e:  # distributed's CommClosedError is one
+                raise lost(runner._one_line(e)) from None
             pending[f] = (combo, list(indices), attempts)
-            queue.add(f)
+            finished.add(f)
 
         def refill():
             while units and len(pending) < limit:
@@ -293,10 +310,13 @@ class DaskExecutor:
 
         refill()
         try:
-            for f in queue:
+            for f in finished:
                 combo, indices, attempts = pending.pop(f)
                 if f.status == "finished":
-                    res = f.result()
+                    try:
+                        res = f.result()
+                    except OSError as e:
+                        raise lost(runner._one_line(e)) from None
                     for idx, row, hrows, frows in res["rows"]:
                         journal.add(combo.index, "hist", hrows)
                         journal.add(combo.index, "frames", frows)
@@ -323,14 +343,14 @@ class DaskExecutor:
                 elif f.status in ("lost", "pending"):  # its result was lost with its worker before we had it
                     submit(combo, indices, attempts)
                 elif f.status == "cancelled":
-                    raise RunError("the Dask scheduler cancelled the run's tasks (was the cluster shut down?); "
-                                   f"continue with: ikbench run --resume {meta_path.parent}")
+                    raise lost("the run's tasks were cancelled")
                 else:
                     exc = f.exception()
                     if not isinstance(exc, KilledWorker):
                         raise RunError(f"a Dask worker could not run a chunk of trials ({runner._one_line(exc)}); "
-                                       f"do the workers have ikbench {runner._versions().get('ikbench', '?')} "
-                                       f"installed?")
+                                       f"do the workers have this ikbench ({runner._versions().get('ikbench', '?')}) "
+                                       f"installed? once fixed, continue with: ikbench run --resume "
+                                       f"{meta_path.parent}")
                     if len(indices) > 1:  # find the trial that kills its workers: one task per trial
                         for idx in indices:
                             submit(combo, [idx])
