@@ -124,7 +124,9 @@ def add_run(sub) -> None:
     p.add_argument("--resume", metavar="DIR", help="continue the interrupted or killed run in DIR (its own arguments)")
     p.add_argument("--batch", action="store_true", default=None, help="the batched fast path (speed work)")
     p.add_argument("--executor", choices=runner.EXECUTORS, help="local (default) or dask (scale-out work)")
-    p.add_argument("--scheduler", metavar="ADDR", help="dask scheduler address (with --executor dask)")
+    p.add_argument("--scheduler", metavar="ADDR",
+                   help="dask scheduler address, e.g. tcp://host:8786 (with --executor dask; default "
+                        "$DASK_SCHEDULER_ADDRESS, else a LocalCluster of --workers processes)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=cmd_run)
 
