@@ -88,14 +88,15 @@ class Restarts(Solver):
       distance over the task's position rows), no configuration comes within tol_pos: a proof.
     * patience (``patience`` = k > 0): k consecutive attempts without a better minimum (score
       below (1 - PATIENCE_RTOL) times the best) while the best is over FAR tolerances. Not a
-      proof: random starts keep landing in basins already found, so the target is almost surely
+      proof: k fresh random starts in a row found nothing better, so the target is almost surely
       outside the workspace. On reachable targets a success comes much sooner (see PATIENCE).
 
     The result: the successful attempt, or else the best one (smallest max(pos_err / tol_pos,
     rot_err / tol_rot)); ``iterations`` is the total over all attempts; ``restarts`` the
     attempts after the first; ``history`` every attempt's rows in order (each non-final
     attempt without its last, step-less row, so it has iterations + 1 rows). Status: "converged",
-    "timeout" when the caller's deadline ended the search, else the best attempt's status (with
+    "timeout" when the caller's deadline ended the search, "unreachable" after an early stop, else
+    the best attempt's status (with
     "timeout" read as "max_iters" when it was ``time_budget`` that cut it).
 
     Parameters: ``inner`` (a registered solver's name other than "restarts"), ``inner_params``
