@@ -122,7 +122,7 @@ def add_run(sub) -> None:
                    help=f"per-solve time budget [s] (default {runner.DEFAULT_TIMEOUT:g}); a solver that ignores it "
                         "is killed with its worker")
     p.add_argument("--resume", metavar="DIR", help="continue the interrupted or killed run in DIR (its own arguments)")
-    p.add_argument("--batch", action="store_true", default=None, help="the batched fast path (speed work)")
+    p.add_argument("--batch", action="store_true", default=None, help="solve each unit's point-suite trials in one solve_batch call (lm-fast: over every core)")
     p.add_argument("--executor", choices=runner.EXECUTORS, help="local (default) or dask (scale-out work)")
     p.add_argument("--scheduler", metavar="ADDR",
                    help="dask scheduler address, e.g. tcp://host:8786 (with --executor dask; default "

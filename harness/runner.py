@@ -99,7 +99,10 @@ class RunConfig:
         max_iters: iteration cap passed to every solve.
         timeout: per-solve time budget [s].
         workers: worker processes.
-        batch: ``--batch`` (the batched fast path): refused until the speed work wires it in.
+        batch: ``--batch``: the point suites' trials of a unit go to the solver as one ``solve_batch``
+            call (compiled solvers spread it over every core); each trial's time is the batch's wall
+            time divided by its size, and no per-iteration history is kept. Trajectory trials stay
+            sequential (each frame warm-starts from the last).
         executor: "local" (worker processes here) or "dask" (harness/dask_executor.py).
         scheduler: the Dask scheduler address (None: ``$DASK_SCHEDULER_ADDRESS``, else a LocalCluster).
         history_trials: trials per combination whose iteration histories are kept.
@@ -146,9 +149,6 @@ class RunConfig:
             from . import dask_executor
 
             dask_executor.require()
-        if self.batch:
-            raise RunError("--batch is not wired into the runner yet; run without it (ikbench bench times the "
-                           "batched fast path)")
         for key in ("robots", "solvers", "suites"):
             if not getattr(self, key):
                 raise InputError(f"no {key} to run")
@@ -405,6 +405,60 @@ def run_point_trial(ctx: _Context, combo: Combo, trial, cfg: RunConfig, calib_s:
     return row, hrows, []
 
 
+def run_batch_trials(ctx: _Context, combo: Combo, trials, cfg: RunConfig, calib_s: float):
+    """Rows of one-target trials solved together by one ``solve_batch`` call (``--batch``).
+
+    The batch is timed alone with gc off, like a single solve; each trial's time_s is the batch's
+    wall time divided by the batch size, so the time columns stay per solve. Each trial gets its own
+    seed, so a result does not depend on how the trials were cut into units. Every returned q is
+    re-checked with the harness's own FK, as in a single solve. A batch that raises costs only
+    its own trials (each recorded with the error).
+    """
+    B = len(trials)
+    P = np.array([t.target.p for t in trials], dtype=float)
+    R = np.array([t.target.R for t in trials], dtype=float)
+    Q0 = np.array([t.q0 for t in trials], dtype=float)
+    seeds = [t.seed for t in trials]
+    budget = int(cfg.timeout * 1e9) * B
+    ctx.tick()
+    err, batch = "", None
+    gc.disable()
+    t0 = time.perf_counter_ns()
+    try:
+        batch = ctx.solver.solve_batch(ctx.kin, (P, R), Q0, cfg.tol_pos, cfg.tol_rot, cfg.max_iters, seed=seeds,
+                                       deadline_ns=t0 + budget)
+    except Exception as e:
+        err = _one_line(e)
+    t1 = time.perf_counter_ns()
+    if ctx.slowdown != 1.0:
+        t1 = slowdown.stretch(t0, t1, ctx.slowdown)
+    gc.enable()
+    per = (t1 - t0) * 1e-9 / B
+    if not err and (batch is None or len(batch) != B):
+        err = f"solve_batch returned {0 if batch is None else len(batch)} results for {B} targets"
+    out = []
+    for b, trial in enumerate(trials):
+        if err:
+            out.append((_row(combo, trial, time_s=per, error=err), [], []))
+            continue
+        res = batch[b]
+        chk = _check(ctx, trial.target, res)
+        if "error" in chk:
+            out.append((_row(combo, trial, time_s=per, iterations=int(res.iterations), error=chk["error"]), [], []))
+            continue
+        success = chk["pos_err"] <= cfg.tol_pos and chk["rot_err"] <= cfg.tol_rot
+        note = ""
+        if res.status in ("error", "timeout"):
+            note = res.message or res.status
+        elif res.success and not success:
+            note = "solver reported success; the FK re-check did not confirm it"
+        it = int(res.iterations)
+        out.append((_row(combo, trial, success=success, status=res.status, iterations=it, pos_err=chk["pos_err"],
+                         rot_err=chk["rot_err"], max_dq_norm=None, min_manipulability=chk["manipulability"],
+                         limit_violation=chk["limit_violation"], error=note, **_times(per, it, calib_s)), [], []))
+    return out
+
+
 def run_trajectory_trial(ctx: _Context, combo: Combo, trial, cfg: RunConfig, calib_s: float):
     """A path tracked frame by frame with warm starts: one row, and one frames.csv row per frame.
 
@@ -453,10 +507,27 @@ def run_trajectory_trial(ctx: _Context, combo: Combo, trial, cfg: RunConfig, cal
     return row, [], frows
 
 
-def _warm_up(ctx: _Context, trial, cfg: RunConfig) -> None:
-    """One untimed solve whose result is dropped: imports, caches and first-call costs."""
+def _share_cores(workers: int) -> None:
+    """With ``--batch`` a compiled solver spreads each batch over numba's threads: give each of the
+    ``workers`` processes its share of the cores, so that together they do not oversubscribe them
+    (2 workers x 2 threads on 2 cores made each solve ten times slower)."""
     try:
-        _timed_solve(ctx, trial.target, trial.q0, cfg, trial.seed)
+        import numba
+    except ImportError:
+        return
+    share = max(1, (os.cpu_count() or 1) // max(1, workers))
+    numba.set_num_threads(min(share, numba.config.NUMBA_NUM_THREADS))
+
+
+def _warm_up(ctx: _Context, trial, cfg: RunConfig) -> None:
+    """One untimed solve whose result is dropped: imports, caches and first-call costs (with
+    ``--batch``, a batch of two, which also starts a compiled solver's thread pool)."""
+    try:
+        if cfg.batch and trial.kind != "trajectory":
+            ctx.solver.solve_batch(ctx.kin, [trial.target, trial.target], np.array([trial.q0, trial.q0]),
+                                   cfg.tol_pos, cfg.tol_rot, cfg.max_iters, seed=[trial.seed, trial.seed])
+        else:
+            _timed_solve(ctx, trial.target, trial.q0, cfg, trial.seed)
     except Exception:  # noqa: BLE001 (the trial itself will record what goes wrong)
         pass
 
@@ -477,6 +548,8 @@ class WorkerState:
     def __init__(self, cfg: RunConfig, modules=()):
         load_plugins(list(modules))
         self.cfg = cfg
+        if cfg.batch:
+            _share_cores(cfg.workers)
         self.calibration = calibrate()
         self.calib_at = time.monotonic()
         self.cache: OrderedDict = OrderedDict()
@@ -493,6 +566,16 @@ class WorkerState:
         self.calibration = calibrate()
         self.calib_at = time.monotonic()
         return self.calibration
+
+    def _trial(self, robot, suite: str, idx: int):
+        """Trial ``idx`` of ``suite`` on ``robot``, drawn once and kept for the next solver."""
+        tkey = (robot.name, suite, idx)
+        trial = self.trials.get(tkey)
+        if trial is None:
+            trial = self.trials[tkey] = suites.trial(suite, robot, idx, self.cfg.seed, self.cfg.start)
+            if len(self.trials) > TRIAL_CACHE:
+                self.trials.popitem(last=False)
+        return trial
 
     def run_unit(self, combo: Combo, indices, send, tick=None) -> None:
         """Run trials ``indices`` of ``combo`` in order, reporting each through ``send(message)``.
@@ -515,15 +598,20 @@ class WorkerState:
             self.cache.move_to_end(key)
             ctx.tick = tick or _no_tick
             robot = self.robots.setdefault(combo.robot, ctx.robot)
+            if cfg.batch and combo.suite != "trajectory" and ctx.solver is not None and pending:
+                trials = [self._trial(robot, combo.suite, idx) for idx in pending]
+                if key not in self.warmed:
+                    self.warmed.add(key)
+                    _warm_up(ctx, trials[0], cfg)
+                for idx in pending:
+                    send(("start", idx))
+                for trial, (row, h, f) in zip(trials, run_batch_trials(ctx, combo, trials, cfg, calib_s)):
+                    send(("row", trial.index, row, h, f))
+                    pending.remove(trial.index)
             while pending:
                 idx = pending[0]
                 send(("start", idx))
-                tkey = (combo.robot, combo.suite, idx)
-                trial = self.trials.get(tkey)
-                if trial is None:
-                    trial = self.trials[tkey] = suites.trial(combo.suite, robot, idx, cfg.seed, cfg.start)
-                    if len(self.trials) > TRIAL_CACHE:
-                        self.trials.popitem(last=False)
+                trial = self._trial(robot, combo.suite, idx)
                 if ctx.solver is None:
                     row, h, f = _row(combo, trial, error=ctx.error), [], []
                 else:

@@ -669,9 +669,9 @@ def solve_single(MF, MI, pt, Rt, q0, cfg, seed, q_out, info, hist):
 
 
 @jit(parallel=True)
-def solve_many(MF, MI, PT, RT, Q0, cfg, seed, Q_out, INFO):
+def solve_many(MF, MI, PT, RT, Q0, cfg, SEEDS, Q_out, INFO):
     """B independent solves (see solve_one), spread over the threads with prange. Solve b draws its restarts
-    from rng_seed(seed + b), so it equals solve_single with that seed, whatever the thread count or schedule."""
+    from rng_seed(SEEDS[b]), so it equals solve_single with that seed, whatever the thread count or schedule."""
     B = PT.shape[0]
     nw = work_size(MI[1])
     empty_hist = np.empty((0, 3))
@@ -679,7 +679,7 @@ def solve_many(MF, MI, PT, RT, Q0, cfg, seed, Q_out, INFO):
         work = np.empty(nw)
         clk = np.zeros(2, np.int64)
         rng = np.empty(6)
-        rng_seed((seed + b) & 0x7FFFFFFFFFFFFFFF, rng)
+        rng_seed(SEEDS[b] & 0x7FFFFFFFFFFFFFFF, rng)
         solve_one(MF, MI, PT[b], RT[b], Q0[b], cfg, rng, Q_out[b], INFO[b], empty_hist, work, clk)
 
 

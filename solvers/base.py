@@ -230,17 +230,25 @@ class Solver:
                     deadline_ns: int | None = None) -> BatchResult:
         """B solves: targets (B Poses, or a (P (B, 3), R (B, 3, 3)) pair) from Q0 (B, dof).
 
-        Solve b is ``solve(kin, targets[b], Q0[b], ..., seed=seed + b, record=False)``; compiled
-        solvers override this with one call over every core.
+        Solve b is ``solve(kin, targets[b], Q0[b], ..., seed=seed + b, record=False)``, or
+        ``seed=seed[b]`` when ``seed`` is a sequence of B integers (one per target, as the harness
+        passes each trial's own seed); compiled solvers override this with one call over every core.
         """
         P, R = stack_targets(targets)
         Q0 = np.asarray(Q0, dtype=float)
-        if Q0.ndim != 2 or Q0.shape[0] != P.shape[0]:
-            raise InputError(f"Q0 must have shape ({P.shape[0]}, dof), got {Q0.shape}")
+        B = P.shape[0]
+        if Q0.ndim != 2 or Q0.shape[0] != B:
+            raise InputError(f"Q0 must have shape ({B}, dof), got {Q0.shape}")
+        if seed is None or isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [None if seed is None else int(seed) + b for b in range(B)]
+        else:
+            seeds = [int(s) for s in seed]
+            if len(seeds) != B:
+                raise InputError(f"seed must be an integer, None or {B} integers, got {len(seeds)}")
         t0 = time.perf_counter_ns()
         results = [self.solve(kin, Pose(P[b], R[b]), Q0[b], tol_pos, tol_rot, max_iters,
-                              seed=None if seed is None else seed + b, record=False, deadline_ns=deadline_ns)
-                   for b in range(P.shape[0])]
+                              seed=seeds[b], record=False, deadline_ns=deadline_ns)
+                   for b in range(B)]
         return BatchResult.from_results(results, (time.perf_counter_ns() - t0) * 1e-9, Q0.shape[1])
 
     def __repr__(self):

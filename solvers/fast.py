@@ -155,6 +155,18 @@ def _seed63(seed) -> int:
     return int(seed) & _SEED_MASK
 
 
+def batch_seeds(seed, B: int) -> np.ndarray:
+    """(B,) int64 seeds of a batch's solves: ``seed + b`` for an integer (or None: a random base),
+    or the given (B,) integers, each masked to 63 bits as a single solve's seed is."""
+    if seed is None or isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        base = np.uint64(_seed63(seed))
+        return ((base + np.arange(B, dtype=np.uint64)) & np.uint64(_SEED_MASK)).astype(np.int64)
+    seeds = np.asarray(seed)
+    if seeds.shape != (B,) or seeds.dtype.kind not in "iu":
+        raise InputError(f"seed must be an integer, None or ({B},) integers, got {seed!r}")
+    return (seeds.astype(np.uint64) & np.uint64(_SEED_MASK)).astype(np.int64)
+
+
 def nonnegative_int(x) -> bool:
     return isinstance(x, (int, np.integer)) and not isinstance(x, bool) and x >= 0
 
@@ -265,7 +277,8 @@ class FastLM(Solver):
     def solve_batch(self, kin, targets, Q0, tol_pos: float = 1e-4, tol_rot: float = 1e-3,
                     max_iters: int = 200, *, seed: int | None = None, deadline_ns: int | None = None):
         """B solves in one compiled call over every core (numba prange); result b equals
-        ``solve(kin, targets[b], Q0[b], ..., seed=seed + b)``. Returns a :class:`solvers.base.BatchResult`."""
+        ``solve(kin, targets[b], Q0[b], ..., seed=seed + b)``, or ``seed=seed[b]`` when ``seed`` is (B,)
+        integers (the harness passes each trial's own seed). Returns a :class:`solvers.base.BatchResult`."""
         from .base import BatchResult, stack_targets
         pk = packed_for(kin)
         P, R = stack_targets(targets)
@@ -279,7 +292,8 @@ class FastLM(Solver):
         Q = np.empty((B, pk.dof))
         info = np.empty((B, self._K.NINFO))
         t0 = time.perf_counter_ns()
-        self._K.solve_many(pk.MF, pk.MI, P, R, Q0, cfg, _seed63(seed), Q, info)
+        seeds = batch_seeds(seed, B)
+        self._K.solve_many(pk.MF, pk.MI, P, R, Q0, cfg, seeds, Q, info)
         elapsed = (time.perf_counter_ns() - t0) * 1e-9
         codes = info[:, 0].astype(np.int64)
         status = np.asarray(STATUSES, dtype=object)[codes]

@@ -112,8 +112,6 @@ BAD = [
      "--strict sets the tolerances (1e-5 m, 1e-4 rad); do not combine it with --tol-pos/--tol-rot"),
     (["run", "--quick", "--n", "5"], "--quick sets n=20; do not combine it with --n"),
     (["run", "--scheduler", "tcp://localhost:8786"], "--scheduler needs --executor dask"),
-    (["run", "--batch"], "--batch is not wired into the runner yet; run without it (ikbench bench times the "
-                         "batched fast path)"),
 ]
 
 
