@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 
 from .chain import Chain
-from .errors import ModelError, UnknownNameError
+from .errors import InputError, ModelError, UnknownNameError
 from .kinematics import Kinematics
 
 MODELS = Path(__file__).resolve().parent / "models"
@@ -263,12 +263,18 @@ def load(name_or_path: str | os.PathLike, ee_site: str = "ee", task_rows=None) -
         task_rows: override the task rows (see :class:`Kinematics`).
 
     Raises:
+        InputError: ``name_or_path`` is neither a string nor a path.
         UnknownNameError: the name is not a built-in robot, or the site does not exist.
         ModelError: the file is missing, is not UTF-8, or MuJoCo cannot compile it; it has ball or free
             joints or none; no joint moves the site; a kinematic constant, the home keyframe or the
             ``velocity_limits`` numeric is not finite (or the latter not positive, or of the wrong size).
     """
+    if not isinstance(name_or_path, (str, os.PathLike)):
+        raise InputError(f"robot must be a name or a path, got {name_or_path!r} "
+                         f"(a {type(name_or_path).__name__}); known names: {', '.join(names())}")
     text = os.fspath(name_or_path)
+    if isinstance(text, bytes):
+        text = os.fsdecode(text)
     if isinstance(text, str) and text in BUILTIN:  # also Path("panda"), which is no file name either
         spec = BUILTIN[text]
         return Robot(spec.name, MODELS / spec.file, ee_site, spec.task_rows if task_rows is None else task_rows,
@@ -277,6 +283,8 @@ def load(name_or_path: str | os.PathLike, ee_site: str = "ee", task_rows=None) -
     looks_like_file = path.suffix.lower() in (".xml", ".urdf", ".mjcf") or os.sep in text or "/" in text
     if not looks_like_file:
         raise UnknownNameError("robot", text, names())
+    if path.is_dir():
+        raise ModelError(f"robot model path is a directory, not a file: {text}")
     if not path.is_file():
         raise ModelError(f"robot model file not found: {text}")
     return Robot(path.stem, path, ee_site, task_rows, f"user model {path.name}")

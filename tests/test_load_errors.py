@@ -83,8 +83,8 @@ def test_missing_file_raises_model_error(tmp_path):
 
 
 def test_a_directory_is_not_a_model_file(tmp_path):
-    """A directory given as the model raises ModelError, not IsADirectoryError."""
-    assert load_error(ModelError, str(tmp_path) + "/") == f"robot model file not found: {tmp_path}/"
+    """A directory given as the model raises ModelError naming it a directory, not IsADirectoryError."""
+    assert load_error(ModelError, str(tmp_path) + "/") == f"robot model path is a directory, not a file: {tmp_path}/"
 
 
 # --- files MuJoCo cannot read or compile: MuJoCo's message, with the file and line -----------------
@@ -268,3 +268,13 @@ def test_an_ee_site_that_no_joint_moves_is_refused(tmp_path):
                                    "      <joint name='j'/>\n      <geom size='0.1'/>\n    </body>\n  </worldbody>\n</mujoco>\n")
     assert load_error(ModelError, str(p)) == (
         f"robot model {p}: no joint moves the end-effector site 'ee' (it is fixed to body 'world')")
+
+
+def test_load_of_a_non_string_names_the_type_and_the_valid_names():
+    """robots.load(None) / load(3) is a project InputError naming the bad value and the built-in names."""
+    for bad, kind in ((None, "NoneType"), (3, "int")):
+        with pytest.raises(robots.InputError) as err:
+            robots.load(bad)
+        assert str(err.value) == (f"robot must be a name or a path, got {bad!r} (a {kind}); "
+                                  "known names: iiwa7, panda, planar2, planar3, ur5e")
+
