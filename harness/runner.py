@@ -318,26 +318,31 @@ def _no_tick() -> None:
     pass
 
 
-def _timed_solve(ctx: _Context, target, q0, cfg: RunConfig, seed: int):
-    """(IKResult or None, error text, elapsed [s]) of one solve, timed alone with gc off."""
-    budget = int(cfg.timeout * 1e9)
-    q0 = np.array(q0, dtype=float)  # a fresh, writable copy, made before timing
+def _timed(ctx: _Context, call, budget_ns: int):
+    """(value or None, error text, elapsed [s]) of ``call(deadline_ns)``, timed alone with gc off
+    (and stretched by the test-only slowdown factor)."""
     ctx.tick()
-    solve = ctx.solver.solve
     err = ""
-    res = None
+    value = None
     gc.disable()
     t0 = time.perf_counter_ns()
     try:
-        res = solve(ctx.kin, target, q0, cfg.tol_pos, cfg.tol_rot, cfg.max_iters, seed=seed, record=True,
-                    deadline_ns=t0 + budget)
+        value = call(t0 + budget_ns)
     except Exception as e:
         err = _one_line(e)
     t1 = time.perf_counter_ns()
     if ctx.slowdown != 1.0:
         t1 = slowdown.stretch(t0, t1, ctx.slowdown)
     gc.enable()
-    return res, err, (t1 - t0) * 1e-9
+    return value, err, (t1 - t0) * 1e-9
+
+
+def _timed_solve(ctx: _Context, target, q0, cfg: RunConfig, seed: int):
+    """(IKResult or None, error text, elapsed [s]) of one solve, timed alone with gc off."""
+    q0 = np.array(q0, dtype=float)  # a fresh, writable copy, made before timing
+    solve, kin, tp, tr, mi = ctx.solver.solve, ctx.kin, cfg.tol_pos, cfg.tol_rot, cfg.max_iters  # bound before timing
+    return _timed(ctx, lambda deadline: solve(kin, target, q0, tp, tr, mi, seed=seed, record=True,
+                                              deadline_ns=deadline), int(cfg.timeout * 1e9))
 
 
 def _check(ctx: _Context, target, res) -> dict:
@@ -378,14 +383,12 @@ def _times(elapsed, iterations, calib_s):
     return {"time_s": elapsed, "time_per_iter_s": per, "time_norm": elapsed / calib_s if calib_s else None}
 
 
-def run_point_trial(ctx: _Context, combo: Combo, trial, cfg: RunConfig, calib_s: float):
-    """(trials.csv row, histories rows, frames rows) of a one-target trial."""
-    res, err, elapsed = _timed_solve(ctx, trial.target, trial.q0, cfg, trial.seed)
-    if err:
-        return _row(combo, trial, time_s=elapsed, error=err), [], []
+def _point_row(ctx: _Context, combo: Combo, trial, res, elapsed: float, cfg: RunConfig, calib_s: float):
+    """(trials.csv row, whether the result was usable) of a one-target result, re-checked with the
+    harness's own FK."""
     chk = _check(ctx, trial.target, res)
     if "error" in chk:
-        return _row(combo, trial, time_s=elapsed, iterations=int(res.iterations), error=chk["error"]), [], []
+        return _row(combo, trial, time_s=elapsed, iterations=int(res.iterations), error=chk["error"]), False
     success = chk["pos_err"] <= cfg.tol_pos and chk["rot_err"] <= cfg.tol_rot
     note = ""
     if res.status in ("error", "timeout"):
@@ -395,11 +398,20 @@ def run_point_trial(ctx: _Context, combo: Combo, trial, cfg: RunConfig, calib_s:
     hist = res.history
     max_dq = float(np.max(hist[:, 2])) if hist is not None and len(hist) else None
     it = int(res.iterations)
-    row = _row(combo, trial, success=success, status=res.status, iterations=it, pos_err=chk["pos_err"],
-               rot_err=chk["rot_err"], max_dq_norm=max_dq, min_manipulability=chk["manipulability"],
-               limit_violation=chk["limit_violation"], error=note, **_times(elapsed, it, calib_s))
+    return _row(combo, trial, success=success, status=res.status, iterations=it, pos_err=chk["pos_err"],
+                rot_err=chk["rot_err"], max_dq_norm=max_dq, min_manipulability=chk["manipulability"],
+                limit_violation=chk["limit_violation"], error=note, **_times(elapsed, it, calib_s)), True
+
+
+def run_point_trial(ctx: _Context, combo: Combo, trial, cfg: RunConfig, calib_s: float):
+    """(trials.csv row, histories rows, frames rows) of a one-target trial."""
+    res, err, elapsed = _timed_solve(ctx, trial.target, trial.q0, cfg, trial.seed)
+    if err:
+        return _row(combo, trial, time_s=elapsed, error=err), [], []
+    row, usable = _point_row(ctx, combo, trial, res, elapsed, cfg, calib_s)
+    hist = res.history
     hrows = []
-    if hist is not None and trial.index < cfg.history_trials:
+    if usable and hist is not None and trial.index < cfg.history_trials:
         hrows = [[combo.robot, combo.solver, combo.suite, trial.index, i, float(h[0]), float(h[1]), float(h[2])]
                  for i, h in enumerate(np.asarray(hist, dtype=float))]
     return row, hrows, []
@@ -419,44 +431,15 @@ def run_batch_trials(ctx: _Context, combo: Combo, trials, cfg: RunConfig, calib_
     R = np.array([t.target.R for t in trials], dtype=float)
     Q0 = np.array([t.q0 for t in trials], dtype=float)
     seeds = [t.seed for t in trials]
-    budget = int(cfg.timeout * 1e9) * B
-    ctx.tick()
-    err, batch = "", None
-    gc.disable()
-    t0 = time.perf_counter_ns()
-    try:
-        batch = ctx.solver.solve_batch(ctx.kin, (P, R), Q0, cfg.tol_pos, cfg.tol_rot, cfg.max_iters, seed=seeds,
-                                       deadline_ns=t0 + budget)
-    except Exception as e:
-        err = _one_line(e)
-    t1 = time.perf_counter_ns()
-    if ctx.slowdown != 1.0:
-        t1 = slowdown.stretch(t0, t1, ctx.slowdown)
-    gc.enable()
-    per = (t1 - t0) * 1e-9 / B
+    solve_batch, kin, tp, tr, mi = ctx.solver.solve_batch, ctx.kin, cfg.tol_pos, cfg.tol_rot, cfg.max_iters
+    batch, err, elapsed = _timed(ctx, lambda deadline: solve_batch(kin, (P, R), Q0, tp, tr, mi, seed=seeds,
+                                                                   deadline_ns=deadline), int(cfg.timeout * 1e9) * B)
+    per = elapsed / B
     if not err and (batch is None or len(batch) != B):
         err = f"solve_batch returned {0 if batch is None else len(batch)} results for {B} targets"
-    out = []
-    for b, trial in enumerate(trials):
-        if err:
-            out.append((_row(combo, trial, time_s=per, error=err), [], []))
-            continue
-        res = batch[b]
-        chk = _check(ctx, trial.target, res)
-        if "error" in chk:
-            out.append((_row(combo, trial, time_s=per, iterations=int(res.iterations), error=chk["error"]), [], []))
-            continue
-        success = chk["pos_err"] <= cfg.tol_pos and chk["rot_err"] <= cfg.tol_rot
-        note = ""
-        if res.status in ("error", "timeout"):
-            note = res.message or res.status
-        elif res.success and not success:
-            note = "solver reported success; the FK re-check did not confirm it"
-        it = int(res.iterations)
-        out.append((_row(combo, trial, success=success, status=res.status, iterations=it, pos_err=chk["pos_err"],
-                         rot_err=chk["rot_err"], max_dq_norm=None, min_manipulability=chk["manipulability"],
-                         limit_violation=chk["limit_violation"], error=note, **_times(per, it, calib_s)), [], []))
-    return out
+    if err:
+        return [(_row(combo, trial, time_s=per, error=err), [], []) for trial in trials]
+    return [(_point_row(ctx, combo, trial, batch[b], per, cfg, calib_s)[0], [], []) for b, trial in enumerate(trials)]
 
 
 def run_trajectory_trial(ctx: _Context, combo: Combo, trial, cfg: RunConfig, calib_s: float):
