@@ -12,13 +12,14 @@ import importlib
 import math
 import os
 import sys
+import time
 import weakref
 from contextlib import contextmanager
 
 import numpy as np
 
 from robots.errors import PeerUnavailableError
-from robots.spatial import rotation_angle
+from robots.spatial import rotation_angle, so3_log
 
 from ..base import IKResult, Solver
 
@@ -141,6 +142,44 @@ def errors(kin, target, q) -> tuple[float, float]:
     pos = float(np.linalg.norm(target.p - p))
     rot = 0.0 if kin.position_only else float(rotation_angle(target.R @ R.T))
     return pos, rot
+
+
+def integrate_qp(pose, qp_step, integrate, failures, peer: str, target, position_only: bool, tol_pos: float,
+                 tol_rot: float, max_iters: int, record: bool, deadline_ns):
+    """The loop mink and pink share: measure, test, one QP velocity step, integrate with dt = 1.
+
+    ``pose()`` gives the current (p (3,), R (3, 3)); ``qp_step()`` the QP's joint velocity;
+    ``integrate(v)`` applies it; ``failures`` are the peer's exceptions that end a solve with
+    status "error". Returns (iterations, stopped status, message, history or None).
+    """
+    pt, Rt = target.p, target.R
+    hist = np.zeros((max_iters + 1, 3)) if record else None
+    it, stopped, message = 0, "max_iters", ""
+    while True:
+        p, R = pose()
+        d = pt - p
+        pos = math.sqrt(d @ d)
+        rot = 0.0 if position_only else float(np.linalg.norm(so3_log(Rt @ R.T)))
+        if record:
+            hist[it, 0], hist[it, 1] = pos, rot
+        if (pos <= tol_pos and rot <= tol_rot) or it >= max_iters:
+            break
+        if deadline_ns is not None and time.perf_counter_ns() > deadline_ns:
+            stopped, message = "timeout", "per-solve time budget exceeded"
+            break
+        try:
+            v = qp_step()
+        except failures as e:
+            stopped, message = "error", f"{type(e).__name__}: {' '.join(str(e).split())}"
+            break
+        if not np.all(np.isfinite(v)):
+            stopped, message = "error", f"{peer} returned a non-finite velocity; kept the last finite q"
+            break
+        if record:
+            hist[it, 2] = float(np.linalg.norm(v))
+        integrate(v)
+        it += 1
+    return it, stopped, message, (hist[: it + 1].copy() if record else None)
 
 
 def result(kin, target, q, tol_pos, tol_rot, iterations, *, stopped="max_iters", history=None, restarts=0,

@@ -26,15 +26,12 @@ Settings and why:
 
 from __future__ import annotations
 
-import math
-import time
 
 import numpy as np
 
-from robots.spatial import so3_log
 
 from ..base import Param, positive, register
-from ._common import PeerSolver, result
+from ._common import PeerSolver, integrate_qp, result
 
 
 class _Model:
@@ -89,32 +86,11 @@ class MinkIK(PeerSolver):
         task.set_target(mink.SE3.from_matrix(T))
         tasks, limits = [task], [m.limit]
         xpos, xmat = conf.data.site_xpos[m.site], conf.data.site_xmat[m.site]
-        pt, Rt = target.p, target.R
-        hist = np.zeros((max_iters + 1, 3)) if record else None
-        it, stopped, message = 0, "max_iters", ""
-        while True:
-            d = pt - xpos
-            pos = math.sqrt(d @ d)
-            rot = 0.0 if position_only else float(np.linalg.norm(so3_log(Rt @ xmat.reshape(3, 3).T)))
-            if record:
-                hist[it, 0], hist[it, 1] = pos, rot
-            if (pos <= tol_pos and rot <= tol_rot) or it >= max_iters:
-                break
-            if deadline_ns is not None and time.perf_counter_ns() > deadline_ns:
-                stopped, message = "timeout", "per-solve time budget exceeded"
-                break
-            try:
-                v = mink.solve_ik(conf, tasks, 1.0, "daqp", damping=self.damping, limits=limits)
-            except (mink.NoSolutionFound, mink.NotWithinConfigurationLimits) as e:
-                stopped, message = "error", f"{type(e).__name__}: {' '.join(str(e).split())}"
-                break
-            if not np.all(np.isfinite(v)):
-                stopped, message = "error", "mink returned a non-finite velocity; kept the last finite q"
-                break
-            if record:
-                hist[it, 2] = float(np.linalg.norm(v))
-            conf.integrate_inplace(v, 1.0)
-            it += 1
+        it, stopped, message, hist = integrate_qp(
+            lambda: (xpos, xmat.reshape(3, 3)),
+            lambda: mink.solve_ik(conf, tasks, 1.0, "daqp", damping=self.damping, limits=limits),
+            lambda v: conf.integrate_inplace(v, 1.0),
+            (mink.NoSolutionFound, mink.NotWithinConfigurationLimits), "mink", target, position_only,
+            tol_pos, tol_rot, max_iters, record, deadline_ns)
         q = qpos[m.qsel].copy()
-        return result(kin, target, q, tol_pos, tol_rot, it, stopped=stopped,
-                      history=hist[: it + 1].copy() if record else None, message=message)
+        return result(kin, target, q, tol_pos, tol_rot, it, stopped=stopped, history=hist, message=message)

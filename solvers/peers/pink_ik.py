@@ -22,15 +22,12 @@ Settings and why:
 
 from __future__ import annotations
 
-import math
-import time
 
 import numpy as np
 
-from robots.spatial import so3_log
 
 from ..base import Param, positive, register
-from ._common import PeerSolver, result
+from ._common import PeerSolver, integrate_qp, result
 
 
 class _Model:
@@ -81,33 +78,13 @@ class PinkIK(PeerSolver):
                               lm_damping=0.0, gain=1.0)
         task.set_target(m.pin.SE3(np.array(target.R), np.array(target.p)))
         tasks, limits = [task], [m.limit]
-        pt, Rt = target.p, target.R
-        hist = np.zeros((max_iters + 1, 3)) if record else None
-        it, stopped, message = 0, "max_iters", ""
-        while True:
+        def pose():
             T = conf.get_transform_frame_to_world(m.frame)
-            d = pt - T.translation
-            pos = math.sqrt(d @ d)
-            rot = 0.0 if position_only else float(np.linalg.norm(so3_log(Rt @ T.rotation.T)))
-            if record:
-                hist[it, 0], hist[it, 1] = pos, rot
-            if (pos <= tol_pos and rot <= tol_rot) or it >= max_iters:
-                break
-            if deadline_ns is not None and time.perf_counter_ns() > deadline_ns:
-                stopped, message = "timeout", "per-solve time budget exceeded"
-                break
-            try:
-                v = pink.solve_ik(conf, tasks, 1.0, "daqp", damping=self.damping, limits=limits)
-            except m.failures as e:
-                stopped, message = "error", f"{type(e).__name__}: {' '.join(str(e).split())}"
-                break
-            if not np.all(np.isfinite(v)):
-                stopped, message = "error", "pink returned a non-finite velocity; kept the last finite q"
-                break
-            if record:
-                hist[it, 2] = float(np.linalg.norm(v))
-            conf.integrate_inplace(v, 1.0)
-            it += 1
+            return T.translation, T.rotation
+
+        it, stopped, message, hist = integrate_qp(
+            pose, lambda: pink.solve_ik(conf, tasks, 1.0, "daqp", damping=self.damping, limits=limits),
+            lambda v: conf.integrate_inplace(v, 1.0), m.failures, "pink", target, position_only,
+            tol_pos, tol_rot, max_iters, record, deadline_ns)
         q = np.array(conf.q)[m.qsel]
-        return result(kin, target, q, tol_pos, tol_rot, it, stopped=stopped,
-                      history=hist[: it + 1].copy() if record else None, message=message)
+        return result(kin, target, q, tol_pos, tol_rot, it, stopped=stopped, history=hist, message=message)
