@@ -54,6 +54,14 @@ in ``iters med`` (deterministic for a given seed: gate on it). A floor needs man
 iterations per group to find quiet moments: with 20 trials of a few iterations each
 (``--quick``) it is as noisy as a median, so gate timing on n = 200.
 
+**Re-measuring** (``--confirm N``, default 2). Floors cannot see past a window in which a
+co-tenant slows a whole group (a CI run measured x1.43 on panda/dls/near-singular while
+the same solver gave x0.995 on the other suite). So a group slower on the time floor is run
+again from NEW's run.json arguments (same seed, same targets, the code installed here,
+local workers, a temporary directory), up to N times; it stays slower only when NEW and
+every rerun are. A real slowdown is in the code and so in every rerun. NEW made at another
+git commit than the code here is not re-measured (the reason says so).
+
 A group's verdict is ``ok``, or ``REGRESSION`` with the reasons; groups in only one of
 the runs are listed and not judged. Exit status: 1 if any group regressed, else 0;
 bad input raises :class:`robots.errors.RunError` (exit 2).
@@ -64,7 +72,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from robots.errors import RunError
@@ -75,6 +83,7 @@ KEY_COLUMNS = ("robot", "solver", "suite")
 NUMERIC_COLUMNS = tuple(c for c in SUMMARY_COLUMNS if c not in KEY_COLUMNS)
 FLOOR_METRIC = "time_floor_norm"  # derived from trials.csv and run.json (see the module docstring)
 FLOOR_BLOCK = 20  # trials per block of the paired floor ratio
+DEFAULT_CONFIRM = 2  # reruns of NEW's slower group before it is called slower (compare and gate --confirm)
 METRICS = NUMERIC_COLUMNS + (FLOOR_METRIC,)
 # Arguments of `ikbench run` that change what a success is: runs that differ in them are not comparable.
 TOLERANCE_ARGS = ("tol_pos", "tol_rot", "strict")
@@ -276,6 +285,8 @@ class GroupComparison:
     time_ratio: float | None = None
     p95_ratio: float | None = None
     reasons: tuple[str, ...] = ()
+    remeasured: tuple[float | None, ...] = ()  # time ratios of NEW's reruns (--confirm), in order
+    first_ratio: float | None = None  # the time ratio as first measured, when re-measured
 
     @property
     def regressed(self) -> bool:
@@ -287,7 +298,11 @@ class GroupComparison:
             return "only in NEW"
         if self.new is None:
             return "only in BASE"
-        return "REGRESSION: " + "; ".join(self.reasons) if self.reasons else "ok"
+        if self.reasons:
+            return "REGRESSION: " + "; ".join(self.reasons)
+        if self.remeasured:
+            return f"ok (time x{self.first_ratio:.2f} re-measured: x{self.time_ratio:.2f})"
+        return "ok"
 
 
 @dataclass(frozen=True)
@@ -345,6 +360,105 @@ def time_ratio(base: Run, new: Run, key: tuple[str, str, str]) -> float | None:
     if not same_trials(base, new):  # the same index is another target: compare the plain floors
         return min(b.values()) / min(a.values())
     return paired_floor_ratio(a, b)
+
+
+def rerun_config(run: Run, key: tuple[str, str, str]):
+    """The RunConfig that re-measures one robot x solver x suite of ``run``: its run.json arguments
+    (seed, start, n, tolerances, iteration cap, batch, workers), that group alone, local workers.
+
+    Raises:
+        RunError: run.json has no usable arguments, or it was made at another git commit than
+            the code here (a rerun would measure different code).
+    """
+    from .runner import RunConfig, _git_commit
+
+    args = run.meta.get("args")
+    if not isinstance(args, dict) or not all(k in args for k in ("robots", "solvers", "suites", "seed", "n")):
+        raise RunError("run.json has no run arguments to repeat")
+    git = run.meta.get("git")
+    made_at = git.get("commit") if isinstance(git, dict) else None
+    here = _git_commit().get("commit")
+    if made_at and here and made_at != here:
+        raise RunError(f"the run was made at commit {made_at[:12]}, the code here is {here[:12]}")
+    d = dict(args, robots=[key[0]], solvers=[key[1]], suites=[key[2]], executor="local", scheduler=None)
+    try:
+        return RunConfig.from_dict(d)
+    except (TypeError, ValueError) as e:
+        raise RunError(f"run.json's arguments cannot be repeated: {e}") from None
+
+
+def remeasure(cfg, out: Path, label: str, of: Run) -> Run:
+    """Run ``cfg`` (from :func:`rerun_config` of the run ``of``) into the new directory ``out`` and load it.
+
+    The rerun's times are divided by the smaller of its own and ``of``'s fastest calibration
+    call: both are estimates of one undisturbed call on this machine, and a rerun of one group
+    calibrates for a second where the whole run did it for all its length, so its own floor
+    alone is higher (more often disturbed) and would make the rerun look faster than it is.
+    """
+    from . import runner
+
+    runner.run(cfg, out, progress=False)
+    rerun = load_run(out, label)
+    mine, theirs = calibration_call_s(rerun.meta), calibration_call_s(of.meta)
+    if not (rerun.has_floor and mine is not None and theirs is not None and theirs < mine):
+        return rerun
+    scale = mine / theirs
+    per_iter = {k: {t: v * scale for t, v in d.items()} for k, d in rerun.per_iter.items()}
+    rows = {k: dict(v, **{FLOOR_METRIC: min(per_iter[k].values()) if per_iter.get(k) else None})
+            for k, v in rerun.rows.items()}
+    meta = dict(rerun.meta, calibration=dict(rerun.meta["calibration"], call_floor_s=theirs,
+                                             own_call_floor_s=mine))
+    return replace(rerun, rows=rows, meta=meta, per_iter=per_iter)
+
+
+def confirm_slower(c: Comparison, attempts: int, log=None) -> Comparison:
+    """Re-measure NEW's groups that are slower on the time floor, up to ``attempts`` times each.
+
+    A group whose rerun's time ratio against BASE is within ``c.max_slowdown`` loses its "time"
+    reason (its verdict shows both ratios); one that is slower in NEW and every rerun keeps it,
+    with the best ratio. Only the paired time-floor basis is re-measured (the reruns have
+    trials.csv and a calibration, like NEW), and only when NEW's run.json can be repeated (see
+    :func:`rerun_config`); otherwise the reason says why it was not. ``log`` (stderr) gets a
+    line per rerun.
+    """
+    import sys
+    import tempfile
+
+    log = log or sys.stderr
+    slow = [g for g in c.groups if c.basis == FLOOR_METRIC and g.time_ratio is not None
+            and g.time_ratio > c.max_slowdown]
+    if not slow or attempts == 0:
+        return c
+    by_key = {g.key: g for g in c.groups}
+    with tempfile.TemporaryDirectory(prefix="ikbench-compare-") as tmp:
+        for g in slow:
+            others = tuple(r for r in g.reasons if not r.startswith("time x"))
+            try:
+                cfg = rerun_config(c.new, g.key)
+            except RunError as e:
+                by_key[g.key] = replace(g, reasons=(*others, f"time x{g.time_ratio:.2f} > {c.max_slowdown:g} "
+                                                               f"(not re-measured: {e})"))
+                continue
+            ratios: list[float | None] = []
+            for attempt in range(1, attempts + 1):
+                print(f"compare: {'/'.join(g.key)} is slower (x{g.time_ratio:.2f}); re-measuring NEW "
+                      f"(rerun {attempt} of {attempts})", file=log, flush=True)
+                rerun = remeasure(cfg, Path(tmp) / f"{attempt}-{'-'.join(g.key)}",
+                                  f"rerun {attempt} of {'/'.join(g.key)}", c.new)
+                ratios.append(time_ratio(c.base, rerun, g.key))
+                if ratios[-1] is not None and ratios[-1] <= c.max_slowdown:
+                    break
+            valid = [r for r in ratios if r is not None]
+            best = min([g.time_ratio, *valid])
+            if best <= c.max_slowdown:
+                by_key[g.key] = replace(g, reasons=others, time_ratio=best, remeasured=tuple(ratios),
+                                        first_ratio=g.time_ratio)
+            else:
+                tried = ", ".join("-" if r is None else f"{r:.2f}" for r in [g.time_ratio, *ratios])
+                by_key[g.key] = replace(g, reasons=(*others, f"time x{best:.2f} > {c.max_slowdown:g} in NEW "
+                                                               f"and {len(ratios)} reruns (x{tried})"),
+                                        time_ratio=best, remeasured=tuple(ratios), first_ratio=g.time_ratio)
+    return replace(c, groups=tuple(by_key[g.key] for g in c.groups))
 
 
 def same_trials(base: Run, new: Run) -> bool:
@@ -469,12 +583,16 @@ def format_table(c: Comparison) -> str:
 
 
 def run_compare(base_path: str, new_path: str, max_slowdown: float = DEFAULT_MAX_SLOWDOWN,
-                max_success_drop: float = DEFAULT_MAX_SUCCESS_DROP, out=None) -> int:
-    """Load, compare, print the table to ``out`` (stdout); return the exit status (0 or 1)."""
+                max_success_drop: float = DEFAULT_MAX_SUCCESS_DROP, out=None, attempts: int = DEFAULT_CONFIRM) -> int:
+    """Load, compare, re-measure NEW's slower groups up to ``attempts`` times (:func:`confirm_slower`),
+    print the table to ``out`` (stdout); return the exit status (0 or 1)."""
     import sys
 
     check_thresholds(max_slowdown, max_success_drop)
+    if not isinstance(attempts, int) or isinstance(attempts, bool) or attempts < 0:
+        raise RunError(f"--confirm must be an integer >= 0 (reruns of a slower group), got {attempts!r}")
     c = compare(load_run(base_path, "BASE"), load_run(new_path, "NEW"), max_slowdown, max_success_drop)
+    c = confirm_slower(c, attempts)
     print(format_table(c), file=out or sys.stdout)
     return 1 if c.regressions else 0
 
@@ -500,5 +618,23 @@ def add_subcommand(sub) -> None:
     p.add_argument("--max-success-drop", type=str, default=str(DEFAULT_MAX_SUCCESS_DROP), metavar="P",
                    help="largest tolerated success-rate drop in percentage points, beyond the 95%% interval "
                         f"(default {DEFAULT_MAX_SUCCESS_DROP})")
+    p.add_argument("--confirm", type=confirm_count, default=DEFAULT_CONFIRM, metavar="N",
+                   help="re-measure a group of NEW that is slower up to N times, with NEW's run.json arguments "
+                        "and the code here, before calling it slower (a noisy moment is not a regression; "
+                        f"default {DEFAULT_CONFIRM}; 0: judge as measured)")
     p.set_defaults(func=lambda a: run_compare(a.base, a.new, _float_arg(a.max_slowdown, "--max-slowdown"),
-                                              _float_arg(a.max_success_drop, "--max-success-drop")))
+                                              _float_arg(a.max_success_drop, "--max-success-drop"),
+                                              attempts=a.confirm))
+
+
+def confirm_count(text: str) -> int:
+    """argparse type of ``--confirm`` (compare and gate): an integer >= 0."""
+    import argparse
+
+    try:
+        v = int(text)
+    except ValueError:
+        v = -1
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer (reruns of a slower group), got {text!r}")
+    return v

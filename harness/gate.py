@@ -27,6 +27,21 @@ silently. Exit status: 1 if any check failed, else 0. A rules file that cannot b
 parsed, an unknown key (named, with the valid ones), a malformed expression, a literal
 robot or solver name that does not exist, or a DIR or baseline that is not a run raise
 :class:`robots.errors.InputError` or :class:`robots.errors.RunError` (exit 2).
+
+**Re-measuring a timing failure** (``--confirm N``, default 2). Reliability, iteration and
+limit figures are deterministic for a seed; times are not. A shared machine has windows of
+a second or more in which a co-tenant slows a whole unit of trials, and no floor or median
+taken inside that unit can see past it (the CI run of commit ac12b60 measured time_ratio
+1.43 for panda/dls/near-singular while the same solver on the same robot gave 0.995 on
+the other suite). So when a check on a timing metric (``time_ratio`` or a ``time_*``
+column) fails with a measured value, the gate runs that robot x solver x suite again with
+the run's own arguments from run.json (same seed, so the same targets; local workers, into a
+temporary directory), up to N times, and judges the check on each rerun in turn. The check
+passes on the first rerun that passes; it fails only when the run and all N reruns fail. A
+real slowdown is in the code, so it is in every rerun (the test slowdown
+``IKBENCH_TEST_SLOWDOWN`` is inherited too), and the figure it fails with is the best of
+the attempts; the note lists every attempt. Deterministic checks are never re-measured, and
+a run whose run.json lacks the arguments is judged as measured, with a note saying so.
 """
 
 from __future__ import annotations
@@ -40,9 +55,10 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from robots.errors import RunError, UnknownNameError
+from robots.errors import InputError, RunError, UnknownNameError
 
-from .compare import METRICS, Run, load_run, time_ratio
+from .compare import (DEFAULT_CONFIRM, FLOOR_METRIC, METRICS, Run, confirm_count, load_run, remeasure,
+                      rerun_config, time_ratio)
 from .suites import SUITES
 
 SELECTORS = ("robot", "solver", "suite")
@@ -50,6 +66,7 @@ TOP_KEYS = ("baseline", "rule")
 RATIO_METRIC = "time_ratio"  # the paired floor ratio of the run against the baseline (harness/compare.py)
 GATE_METRICS = (*METRICS, RATIO_METRIC)
 RULE_KEYS = ("name", "baseline", *SELECTORS, *GATE_METRICS)
+TIMING_METRICS = frozenset({RATIO_METRIC, FLOOR_METRIC, *(m for m in METRICS if m.startswith("time_"))})
 OPS = {"<=": operator.le, "<": operator.lt, ">=": operator.ge, ">": operator.gt, "==": operator.eq}
 _BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}
 
@@ -89,6 +106,7 @@ class CheckResult:
     limit: float | None
     passed: bool
     note: str = ""
+    remeasured: tuple[float | None, ...] = ()  # the reruns' values, in order (--confirm)
 
 
 def _eval(node: ast.expr, baseline: float | None) -> float:
@@ -211,43 +229,51 @@ def load_rules(path: str | Path) -> list[Rule]:
     return rules
 
 
+def _plan(rules: list[Rule], run: Run):
+    """(rule, key, metric, condition) per check, in rule order then row order; key None: the rule selects no row."""
+    for rule in rules:
+        keys = [k for k in sorted(run.rows) if rule.selects(k)] or [None]
+        for key in keys:
+            for metric, cond in rule.checks:
+                yield rule, key, metric, cond
+
+
 def evaluate(rules: list[Rule], run: Run) -> list[CheckResult]:
     """Every check of every rule on every row it selects, in rule order then row order."""
     out = []
-    for rule in rules:
-        keys = [k for k in sorted(run.rows) if rule.selects(k)]
-        if not keys:
+    for rule, key, metric, cond in _plan(rules, run):
+        if key is None:
             sel = ", ".join(f"{s}={'|'.join(rule.patterns[s])}" for s in SELECTORS)
-            for metric, cond in rule.checks:
-                out.append(CheckResult(rule.name, None, metric, None, cond.text, None, False, f"no row matches {sel}"))
-            continue
-        for key in keys:
-            for metric, cond in rule.checks:
-                if metric == RATIO_METRIC:
-                    out.append(_ratio_check(rule, run, key, cond))
-                    continue
-                measured = run.rows[key][metric]
-                base_value = None
-                if cond.uses_baseline:
-                    brow = rule.baseline.rows.get(key)
-                    base_value = None if brow is None else brow[metric]
-                    if base_value is None:
-                        why = "not in the baseline" if brow is None else f"baseline has no {metric}"
-                        out.append(CheckResult(rule.name, key, metric, measured, cond.text, None, False, why))
-                        continue
-                try:
-                    limit = cond.limit(base_value)
-                except ZeroDivisionError:
-                    out.append(CheckResult(rule.name, key, metric, measured, cond.text, None, False,
-                                           "limit divides by zero"))
-                    continue
-                if measured is None or not math.isfinite(measured):
-                    out.append(CheckResult(rule.name, key, metric, measured, cond.text, limit, False, "no value"))
-                    continue
-                ok = OPS[cond.op](measured, limit)
-                note = f"baseline {base_value:.4g}" if cond.uses_baseline else ""
-                out.append(CheckResult(rule.name, key, metric, measured, cond.text, limit, ok, note))
+            out.append(CheckResult(rule.name, None, metric, None, cond.text, None, False, f"no row matches {sel}"))
+        else:
+            out.append(check(rule, run, key, metric, cond))
     return out
+
+
+def check(rule: Rule, run: Run, key: tuple[str, str, str], metric: str, cond: Condition) -> CheckResult:
+    """One metric of one rule on the run's row ``key``."""
+    if metric == RATIO_METRIC:
+        return _ratio_check(rule, run, key, cond)
+    row = run.rows.get(key)
+    if row is None:
+        return CheckResult(rule.name, key, metric, None, cond.text, None, False, "not in the run")
+    measured = row[metric]
+    base_value = None
+    if cond.uses_baseline:
+        brow = rule.baseline.rows.get(key)
+        base_value = None if brow is None else brow[metric]
+        if base_value is None:
+            why = "not in the baseline" if brow is None else f"baseline has no {metric}"
+            return CheckResult(rule.name, key, metric, measured, cond.text, None, False, why)
+    try:
+        limit = cond.limit(base_value)
+    except ZeroDivisionError:
+        return CheckResult(rule.name, key, metric, measured, cond.text, None, False, "limit divides by zero")
+    if measured is None or not math.isfinite(measured):
+        return CheckResult(rule.name, key, metric, measured, cond.text, limit, False, "no value")
+    ok = OPS[cond.op](measured, limit)
+    note = f"baseline {base_value:.4g}" if cond.uses_baseline else ""
+    return CheckResult(rule.name, key, metric, measured, cond.text, limit, ok, note)
 
 
 def _ratio_check(rule: Rule, run: Run, key, cond: Condition) -> CheckResult:
@@ -260,6 +286,74 @@ def _ratio_check(rule: Rule, run: Run, key, cond: Condition) -> CheckResult:
                            "no value: needs trials.csv and calibration.call_floor_s in the run and the baseline")
     return CheckResult(rule.name, key, RATIO_METRIC, r, cond.text, limit, OPS[cond.op](r, limit),
                        "paired floor vs baseline")
+
+
+def confirm(rules: list[Rule], run: Run, results: list[CheckResult], attempts: int, log=None) -> list[CheckResult]:
+    """Re-measure the groups whose timing checks failed, up to ``attempts`` times (module docstring).
+
+    Returns the results with every re-measured check replaced: passed if a rerun passed (its
+    value shown), else failed with the best value of all attempts; ``remeasured`` holds the
+    reruns' values. ``log`` (stderr) gets one line per rerun.
+    """
+    import tempfile
+
+    log = log or sys.stderr
+    results = list(results)
+    plan = list(_plan(rules, run))
+    pending = [i for i, r in enumerate(results)
+               if not r.passed and r.key is not None and r.metric in TIMING_METRICS
+               and r.limit is not None and r.measured is not None and math.isfinite(r.measured)]
+    if not pending or attempts == 0:
+        return results
+    try:
+        configs = {results[i].key: rerun_config(run, results[i].key) for i in pending}
+    except RunError as e:
+        for i in pending:
+            r = results[i]
+            results[i] = CheckResult(r.rule, r.key, r.metric, r.measured, r.condition, r.limit, False,
+                                     _join(r.note, f"not re-measured: {e}"))
+        return results
+    values = {i: [] for i in pending}
+    best = {i: results[i] for i in pending}
+    with tempfile.TemporaryDirectory(prefix="ikbench-gate-") as tmp:
+        for attempt in range(1, attempts + 1):
+            keys = sorted({results[i].key for i in pending})
+            if not keys:
+                break
+            for key in keys:
+                print(f"gate: timing of {'/'.join(key)} failed; re-measuring it "
+                      f"(rerun {attempt} of {attempts})", file=log, flush=True)
+                rerun = remeasure(configs[key], Path(tmp) / f"{attempt}-{'-'.join(key)}",
+                                  f"rerun {attempt} of {'/'.join(key)}", run)
+                for i in [i for i in pending if results[i].key == key]:
+                    rule, _, metric, cond = plan[i]
+                    c = check(rule, rerun, key, metric, cond)
+                    values[i].append(c.measured)
+                    if c.passed or _better(c, best[i], cond.op):
+                        best[i] = c
+                    if c.passed:
+                        pending.remove(i)
+    for i, vals in values.items():
+        first, b = results[i], best[i]
+        tried = ", ".join("-" if v is None else f"{v:.4g}" for v in [first.measured, *vals])
+        verdict = (f"passed on rerun {len(vals)}" if b.passed
+                   else f"failed the run and {len(vals)} rerun{'s' if len(vals) != 1 else ''}")
+        results[i] = CheckResult(first.rule, first.key, first.metric, b.measured, first.condition, b.limit,
+                                 b.passed, _join(b.note, f"{verdict} (measured {tried})"), tuple(vals))
+    return results
+
+
+def _better(c: CheckResult, than: CheckResult, op: str) -> bool:
+    """Is ``c`` closer to passing than ``than``: smaller for an upper bound, larger for a lower one."""
+    if c.measured is None or not math.isfinite(c.measured):
+        return False
+    if than.measured is None or not math.isfinite(than.measured):
+        return True
+    return c.measured < than.measured if op in ("<", "<=") else c.measured > than.measured
+
+
+def _join(*notes: str) -> str:
+    return "; ".join(n for n in notes if n)
 
 
 def format_table(results: list[CheckResult]) -> str:
@@ -275,20 +369,31 @@ def format_table(results: list[CheckResult]) -> str:
     lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths)).rstrip()]
     lines += ["  ".join(v.ljust(w) for v, w in zip(row, widths)).rstrip() for row in rows]
     failed = sum(1 for r in results if not r.passed)
+    recovered = sum(1 for r in results if r.passed and r.remeasured)
+    extra = (f" ({recovered} timing check{'s' if recovered != 1 else ''} passed on re-measurement)"
+             if recovered else "")
     lines.append("")
-    lines.append(f"gate: {failed} of {len(results)} checks failed" if failed
-                 else f"gate: all {len(results)} checks passed")
+    lines.append(f"gate: {failed} of {len(results)} checks failed{extra}" if failed
+                 else f"gate: all {len(results)} checks passed{extra}")
     return "\n".join(lines)
 
 
-def run_gate(run_dir: str, rules_path: str, out=None) -> int:
-    """Load the rules and the run, print the table to ``out`` (stdout); return 1 if a check failed, else 0."""
+def run_gate(run_dir: str, rules_path: str, out=None, attempts: int = DEFAULT_CONFIRM) -> int:
+    """Load the rules and the run, re-measure failed timing checks up to ``attempts`` times, print
+    the table to ``out`` (stdout); return 1 if a check failed, else 0.
+
+    Raises:
+        InputError: ``attempts`` is not an integer >= 0.
+        RunError, UnknownNameError: as listed in the module docstring.
+    """
+    if not isinstance(attempts, int) or isinstance(attempts, bool) or attempts < 0:
+        raise InputError(f"--confirm must be an integer >= 0 (reruns of a failed timing check), got {attempts!r}")
     p = Path(run_dir)
     if not p.is_dir():
         raise RunError(f"{run_dir}: not a run directory" if p.exists() else f"{run_dir}: no such directory")
     rules = load_rules(rules_path)
     run = load_run(p, "run")
-    results = evaluate(rules, run)
+    results = confirm(rules, run, evaluate(rules, run), attempts)
     print(format_table(results), file=out or sys.stdout)
     return 0 if all(r.passed for r in results) else 1
 
@@ -299,4 +404,7 @@ def add_subcommand(sub) -> None:
                        description="Check the run in DIR against the rules in FILE (see results/gates.toml).")
     p.add_argument("dir", metavar="DIR", help="run directory (with summary.csv)")
     p.add_argument("--rules", required=True, metavar="FILE", help="TOML rules file, e.g. results/gates.toml")
-    p.set_defaults(func=lambda a: run_gate(a.dir, a.rules))
+    p.add_argument("--confirm", type=confirm_count, default=DEFAULT_CONFIRM, metavar="N",
+                   help=f"re-measure a group whose timing check failed up to N times before failing it, so "
+                        f"that a noisy moment is not a regression (default {DEFAULT_CONFIRM}; 0: judge as measured)")
+    p.set_defaults(func=lambda a: run_gate(a.dir, a.rules, attempts=a.confirm))

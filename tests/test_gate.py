@@ -68,7 +68,8 @@ def test_a_fifty_percent_slower_solver_fails_its_baseline_rule_with_the_limit_sh
     assert rc == 1
     failed = [r for r in rows_of(out) if "FAIL" in r]
     assert failed == [["speed", "panda", "dls", "reachable", "time_norm_median", "0.75", "<=", "1.25", "*",
-                       "baseline", "0.625", "FAIL", "baseline", "0.5"]]
+                       "baseline", "0.625", "FAIL", "baseline", "0.5;", "not", "re-measured:", "run.json", "has",
+                       "no", "run", "arguments", "to", "repeat"]]  # a made-up run: nothing to rerun
     assert out.splitlines()[-1] == "gate: 1 of 8 checks failed"
 
 
