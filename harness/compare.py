@@ -58,8 +58,10 @@ iterations per group to find quiet moments: with 20 trials of a few iterations e
 co-tenant slows a whole group (a CI run measured x1.43 on panda/dls/near-singular while
 the same solver gave x0.995 on the other suite). So a group slower on the time floor is run
 again from NEW's run.json arguments (same seed, same targets, the code installed here,
-local workers, a temporary directory), up to N times; it stays slower only when NEW and
-every rerun are. A real slowdown is in the code and so in every rerun. NEW made at another
+local workers, a temporary directory), up to N times. After each rerun, every trial keeps
+its fastest measurement so far (:func:`pool`; noise only adds time) and the paired ratio is
+taken again; the group stays slower only when it is above the line after all N reruns. A
+real slowdown is in the code, so it is in every measurement and pooling cannot hide it. NEW made at another
 git commit than the code here is not re-measured (the reason says so).
 
 A group's verdict is ``ok``, or ``REGRESSION`` with the reasons; groups in only one of
@@ -387,39 +389,52 @@ def rerun_config(run: Run, key: tuple[str, str, str]):
         raise RunError(f"run.json's arguments cannot be repeated: {e}") from None
 
 
-def remeasure(cfg, out: Path, label: str, of: Run) -> Run:
-    """Run ``cfg`` (from :func:`rerun_config` of the run ``of``) into the new directory ``out`` and load it.
-
-    The rerun's times are divided by the smaller of its own and ``of``'s fastest calibration
-    call: both are estimates of one undisturbed call on this machine, and a rerun of one group
-    calibrates for a second where the whole run did it for all its length, so its own floor
-    alone is higher (more often disturbed) and would make the rerun look faster than it is.
-    """
+def remeasure(cfg, out: Path, label: str) -> Run:
+    """Run ``cfg`` (from :func:`rerun_config`) into the new directory ``out`` and load it."""
     from . import runner
 
     runner.run(cfg, out, progress=False)
-    rerun = load_run(out, label)
-    mine, theirs = calibration_call_s(rerun.meta), calibration_call_s(of.meta)
-    if not (rerun.has_floor and mine is not None and theirs is not None and theirs < mine):
-        return rerun
-    scale = mine / theirs
-    per_iter = {k: {t: v * scale for t, v in d.items()} for k, d in rerun.per_iter.items()}
+    return load_run(out, label)
+
+
+def pool(run: Run, rerun: Run, key: tuple[str, str, str]) -> Run:
+    """``run`` with group ``key``'s per-trial times replaced by the faster of ``run``'s and ``rerun``'s.
+
+    Noise only ever adds time, so the faster of two measurements of one trial is the better one,
+    and the pooled floor is the floor of all of them: a window that slowed some blocks of trials
+    in the run and others in a rerun leaves none slowed. A slower solver is slower in every
+    measurement, so pooling cannot hide it. Both sides are put in units of the smaller of the
+    two fastest calibration calls (each an estimate of one undisturbed call on this machine; a
+    rerun of one group calibrates for a second, so its own floor alone is higher and would make
+    it look faster than it is: measured, a 1.5x slower dls rerun at x1.035 with it, x1.55 without).
+    Without floors on both sides, ``run`` is returned unchanged.
+    """
+    ua, ub = calibration_call_s(run.meta), calibration_call_s(rerun.meta)
+    a, b = run.per_iter.get(key), rerun.per_iter.get(key)
+    if not (run.has_floor and rerun.has_floor and ua and ub and a and b):
+        return run
+    unit = min(ua, ub)
+    merged = {t: v * ua / unit for t, v in a.items()}
+    for t, v in b.items():
+        merged[t] = min(merged.get(t, math.inf), v * ub / unit)
+    per_iter = {k: ({t: v * ua / unit for t, v in d.items()} if k != key else merged)
+                for k, d in run.per_iter.items()}
     rows = {k: dict(v, **{FLOOR_METRIC: min(per_iter[k].values()) if per_iter.get(k) else None})
-            for k, v in rerun.rows.items()}
-    meta = dict(rerun.meta, calibration=dict(rerun.meta["calibration"], call_floor_s=theirs,
-                                             own_call_floor_s=mine))
-    return replace(rerun, rows=rows, meta=meta, per_iter=per_iter)
+            for k, v in run.rows.items()}
+    meta = dict(run.meta, calibration=dict(run.meta["calibration"], call_floor_s=unit))
+    return replace(run, rows=rows, meta=meta, per_iter=per_iter)
 
 
 def confirm_slower(c: Comparison, attempts: int, log=None) -> Comparison:
     """Re-measure NEW's groups that are slower on the time floor, up to ``attempts`` times each.
 
-    A group whose rerun's time ratio against BASE is within ``c.max_slowdown`` loses its "time"
-    reason (its verdict shows both ratios); one that is slower in NEW and every rerun keeps it,
-    with the best ratio. Only the paired time-floor basis is re-measured (the reruns have
-    trials.csv and a calibration, like NEW), and only when NEW's run.json can be repeated (see
-    :func:`rerun_config`); otherwise the reason says why it was not. ``log`` (stderr) gets a
-    line per rerun.
+    After each rerun the group's trials are pooled with NEW's and the earlier reruns' (:func:`pool`:
+    per trial the fastest measurement) and the paired ratio against BASE is taken again. A group
+    whose pooled ratio comes within ``c.max_slowdown`` loses its "time" reason (its verdict shows
+    the first and the final ratio); one that stays above keeps it, with every ratio. Only the
+    paired time-floor basis is re-measured (the reruns have trials.csv and a calibration, like
+    NEW), and only when NEW's run.json can be repeated (see :func:`rerun_config`); otherwise
+    the reason says why it was not. ``log`` (stderr) gets a line per rerun.
     """
     import sys
     import tempfile
@@ -440,24 +455,25 @@ def confirm_slower(c: Comparison, attempts: int, log=None) -> Comparison:
                                                                f"(not re-measured: {e})"))
                 continue
             ratios: list[float | None] = []
+            pooled = c.new
             for attempt in range(1, attempts + 1):
                 print(f"compare: {'/'.join(g.key)} is slower (x{g.time_ratio:.2f}); re-measuring NEW "
                       f"(rerun {attempt} of {attempts})", file=log, flush=True)
                 rerun = remeasure(cfg, Path(tmp) / f"{attempt}-{'-'.join(g.key)}",
-                                  f"rerun {attempt} of {'/'.join(g.key)}", c.new)
-                ratios.append(time_ratio(c.base, rerun, g.key))
+                                  f"rerun {attempt} of {'/'.join(g.key)}")
+                pooled = pool(pooled, rerun, g.key)
+                ratios.append(time_ratio(c.base, pooled, g.key))
                 if ratios[-1] is not None and ratios[-1] <= c.max_slowdown:
                     break
-            valid = [r for r in ratios if r is not None]
-            best = min([g.time_ratio, *valid])
-            if best <= c.max_slowdown:
-                by_key[g.key] = replace(g, reasons=others, time_ratio=best, remeasured=tuple(ratios),
+            final = next((r for r in reversed(ratios) if r is not None), g.time_ratio)
+            tried = ", ".join("-" if r is None else f"{r:.2f}" for r in [g.time_ratio, *ratios])
+            if final <= c.max_slowdown:
+                by_key[g.key] = replace(g, reasons=others, time_ratio=final, remeasured=tuple(ratios),
                                         first_ratio=g.time_ratio)
             else:
-                tried = ", ".join("-" if r is None else f"{r:.2f}" for r in [g.time_ratio, *ratios])
-                by_key[g.key] = replace(g, reasons=(*others, f"time x{best:.2f} > {c.max_slowdown:g} in NEW "
+                by_key[g.key] = replace(g, reasons=(*others, f"time x{final:.2f} > {c.max_slowdown:g} in NEW "
                                                                f"and {len(ratios)} reruns (x{tried})"),
-                                        time_ratio=best, remeasured=tuple(ratios), first_ratio=g.time_ratio)
+                                        time_ratio=final, remeasured=tuple(ratios), first_ratio=g.time_ratio)
     return replace(c, groups=tuple(by_key[g.key] for g in c.groups))
 
 

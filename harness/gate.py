@@ -36,11 +36,14 @@ taken inside that unit can see past it (the CI run of commit ac12b60 measured ti
 the other suite). So when a check on a timing metric (``time_ratio`` or a ``time_*``
 column) fails with a measured value, the gate runs that robot x solver x suite again with
 the run's own arguments from run.json (same seed, so the same targets; local workers, into a
-temporary directory), up to N times, and judges the check on each rerun in turn. The check
-passes on the first rerun that passes; it fails only when the run and all N reruns fail. A
-real slowdown is in the code, so it is in every rerun (the test slowdown
-``IKBENCH_TEST_SLOWDOWN`` is inherited too), and the figure it fails with is the best of
-the attempts; the note lists every attempt. Deterministic checks are never re-measured, and
+temporary directory), up to N times, and judges the check again after each rerun: the
+floor metrics (``time_ratio``, ``time_floor_norm``) on the run pooled with its reruns so far
+(per trial the fastest measurement: noise only adds time, so a window that slowed some
+blocks of trials in one attempt and others in the next leaves none slowed), the other
+``time_*`` columns on the rerun alone. The check passes on the first attempt that passes; it
+fails only when it still fails after all N reruns. A real slowdown is in the code, so it is
+in every measurement (the test slowdown ``IKBENCH_TEST_SLOWDOWN`` is inherited too) and
+pooling cannot hide it; the note lists the value after every attempt. Deterministic checks are never re-measured, and
 a run whose run.json lacks the arguments is judged as measured, with a note saying so.
 """
 
@@ -57,7 +60,7 @@ from pathlib import Path
 
 from robots.errors import InputError, RunError, UnknownNameError
 
-from .compare import (DEFAULT_CONFIRM, FLOOR_METRIC, METRICS, Run, confirm_count, load_run, remeasure,
+from .compare import (DEFAULT_CONFIRM, FLOOR_METRIC, METRICS, Run, confirm_count, load_run, pool, remeasure,
                       rerun_config, time_ratio)
 from .suites import SUITES
 
@@ -288,12 +291,18 @@ def _ratio_check(rule: Rule, run: Run, key, cond: Condition) -> CheckResult:
                        "paired floor vs baseline")
 
 
+POOLED_METRICS = frozenset({RATIO_METRIC, FLOOR_METRIC})  # judged on the run pooled with its reruns
+
+
 def confirm(rules: list[Rule], run: Run, results: list[CheckResult], attempts: int, log=None) -> list[CheckResult]:
     """Re-measure the groups whose timing checks failed, up to ``attempts`` times (module docstring).
 
-    Returns the results with every re-measured check replaced: passed if a rerun passed (its
-    value shown), else failed with the best value of all attempts; ``remeasured`` holds the
-    reruns' values. ``log`` (stderr) gets one line per rerun.
+    After each rerun of a group, ``time_ratio`` and ``time_floor_norm`` are judged on the run
+    pooled with its reruns so far (harness.compare.pool: per trial the fastest measurement),
+    the other timing columns on the rerun alone. Returns the results with every re-measured
+    check replaced: passed when an attempt passed (that value shown), else failed with the
+    best value; ``remeasured`` holds the values after each rerun. ``log`` (stderr) gets one
+    line per rerun.
     """
     import tempfile
 
@@ -315,6 +324,7 @@ def confirm(rules: list[Rule], run: Run, results: list[CheckResult], attempts: i
         return results
     values = {i: [] for i in pending}
     best = {i: results[i] for i in pending}
+    pooled = {results[i].key: run for i in pending}
     with tempfile.TemporaryDirectory(prefix="ikbench-gate-") as tmp:
         for attempt in range(1, attempts + 1):
             keys = sorted({results[i].key for i in pending})
@@ -324,10 +334,11 @@ def confirm(rules: list[Rule], run: Run, results: list[CheckResult], attempts: i
                 print(f"gate: timing of {'/'.join(key)} failed; re-measuring it "
                       f"(rerun {attempt} of {attempts})", file=log, flush=True)
                 rerun = remeasure(configs[key], Path(tmp) / f"{attempt}-{'-'.join(key)}",
-                                  f"rerun {attempt} of {'/'.join(key)}", run)
+                                  f"rerun {attempt} of {'/'.join(key)}")
+                pooled[key] = pool(pooled[key], rerun, key)
                 for i in [i for i in pending if results[i].key == key]:
                     rule, _, metric, cond = plan[i]
-                    c = check(rule, rerun, key, metric, cond)
+                    c = check(rule, pooled[key] if metric in POOLED_METRICS else rerun, key, metric, cond)
                     values[i].append(c.measured)
                     if c.passed or _better(c, best[i], cond.op):
                         best[i] = c

@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import csv
 import json
+from pathlib import Path
 
 import pytest
 
 from harness import cli, runner
-from harness.compare import load_run
+from harness.compare import FLOOR_METRIC, Run, load_run, pool
 from harness.gate import confirm, evaluate, load_rules
 
 KEY = ("planar2", "dls", "reachable")
@@ -188,3 +189,28 @@ def test_a_run_made_at_another_commit_is_not_re_measured(tmp_path, capsys, base,
     rc, out, err = _compare(capsys, base, new, "--max-slowdown", "2")
     assert (rc, err) == (1, "")
     assert "(not re-measured: the run was made at commit ffffffffffff, the code here is aaaaaaaaaaaa)" in _verdict(out)
+
+
+def _fake(per_trial: dict, unit: float) -> Run:
+    """A Run of one group whose per-trial times per iteration are ``per_trial`` [s], calibration ``unit`` [s]."""
+    per_iter = {KEY: {t: v / unit for t, v in per_trial.items()}}
+    rows = {KEY: {FLOOR_METRIC: min(per_iter[KEY].values())}}
+    return Run("x", Path("x"), rows, {"calibration": {"call_floor_s": unit}}, True, per_iter)
+
+
+def test_pool_keeps_each_trials_fastest_time_in_units_of_the_faster_calibration():
+    """Trial times 1,4,3 us (unit 2 us) and 2,2 us (unit 1 us): pooled per trial 1,2,3 us, all in
+    units of 1 us, the floor 1; a trial only in the run is kept."""
+    run = _fake({0: 1e-6, 1: 4e-6, 2: 3e-6}, unit=2e-6)
+    rerun = _fake({0: 2e-6, 1: 2e-6}, unit=1e-6)
+    pooled = pool(run, rerun, KEY)
+    assert pooled.per_iter[KEY] == pytest.approx({0: 1.0, 1: 2.0, 2: 3.0})
+    assert pooled.rows[KEY][FLOOR_METRIC] == pytest.approx(1.0)
+    assert pooled.meta["calibration"]["call_floor_s"] == 1e-6
+    assert run.per_iter[KEY] == pytest.approx({0: 0.5, 1: 2.0, 2: 1.5})  # the run itself is unchanged
+
+
+def test_pool_without_a_floor_on_one_side_returns_the_run():
+    run = _fake({0: 1e-6}, unit=1e-6)
+    bare = Run("y", Path("y"), {KEY: {FLOOR_METRIC: None}}, {}, False, {})
+    assert pool(run, bare, KEY) is run
