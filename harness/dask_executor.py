@@ -155,7 +155,8 @@ def run_chunk(cfg_dict: dict, modules: list[str], combo: tuple, indices: list[in
     Returns:
         {"worker": name of this worker process and thread, "address": the worker's address,
         "calibration": a calibration to record (the first of this worker, or a recalibration) or
-        None, "rows": [(index, row, history rows, frame rows)], "lost": [(index, text)], "hung":
+        None, "call_floors": the call floors sampled after the unit (harness.runner.WorkerState.run_unit),
+        "rows": [(index, row, history rows, frame rows)], "lost": [(index, text)], "hung":
         (index, seconds) of an abandoned solve or None, "rest": indices not run because of it}.
     """
     st, new_session = _state(cfg_dict, modules, session)
@@ -173,7 +174,7 @@ def run_chunk(cfg_dict: dict, modules: list[str], combo: tuple, indices: list[in
             msgs.put(("end",))
 
     threading.Thread(target=work, name="ikbench-unit", daemon=True).start()
-    rows, lost, hung = [], [], None
+    rows, lost, hung, floors = [], [], None, []
     current = None  # (index, monotonic time of the start of its current solve)
     while True:
         try:
@@ -195,12 +196,14 @@ def run_chunk(cfg_dict: dict, modules: list[str], combo: tuple, indices: list[in
             current = None
         elif kind == "lost":
             lost.append(msg[1:])
+        elif kind == "floor":
+            floors.append(msg[1])
         elif kind == "end":
             break
     done = {r[0] for r in rows} | {x[0] for x in lost} | ({hung[0]} if hung else set())
     address = _worker_address()
     return {"worker": f"{address} pid {os.getpid()} thread {threading.get_ident()}", "address": address,
-            "calibration": cal, "rows": rows, "lost": lost, "hung": hung,
+            "calibration": cal, "call_floors": floors, "rows": rows, "lost": lost, "hung": hung,
             "rest": [i for i in indices if i not in done]}
 
 
@@ -335,6 +338,8 @@ class DaskExecutor:
                         bar.advance(1)
                         if res["rest"]:
                             submit(combo, res["rest"])
+                    for floor_s in res.get("call_floors", ()):
+                        runner._record_call_floor(meta, floor_s)
                     if res["calibration"] is not None:
                         wid = names.setdefault(res["worker"], len(names))
                         dask_meta["sessions"][-1]["workers"][str(wid)] = res["worker"]

@@ -564,7 +564,13 @@ class WorkerState:
         """Run trials ``indices`` of ``combo`` in order, reporting each through ``send(message)``.
 
         Messages: ``("start", idx)`` before a trial, ``("row", idx, row, history rows, frame rows)``
-        after it, and ``("lost", idx, text)`` for every trial left when the harness itself fails.
+        after it, ``("lost", idx, text)`` for every trial left when the harness itself fails, and
+        last ``("floor", s)``: the calibration workload's call floor timed right after the unit
+        (:func:`harness.timing.call_floor`, about 1 ms). The run's ``call_floor_s`` is the
+        smallest of all of them: sampled once per unit, not once per recalibration (every 5 s),
+        it finds a quiet moment as often as the trials' floors do; measured under a noisy
+        neighbour, every calibration of a run was disturbed and its floor 1.53x too high, which
+        made a 1.5x slower dls look unchanged.
         ``tick()`` is called before every solve (the local parent's hard time limit counts from it).
         OSError and EOFError (from ``send``: the parent is gone) propagate.
         """
@@ -618,6 +624,8 @@ class WorkerState:
             msg = f"harness error: {_one_line(e)}"
             for idx in pending:
                 send(("lost", idx, msg))
+            return
+        send(("floor", timing.call_floor()))
 
 
 def _worker_main(conn, cfg_dict: dict, modules: list[str]) -> None:
@@ -1014,8 +1022,15 @@ def _record_calibration(meta: dict, session: int, wid: int, cal: dict) -> None:
     cal_meta["min_s"] = float(np.min(meds))
     cal_meta["max_s"] = float(np.max(meds))
     if "call_floor_s" in cal:  # the fastest calibration call of the run (harness/timing.py)
-        cal_meta["call_floor_s"] = min(cal["call_floor_s"], cal_meta.get("call_floor_s", math.inf))
-        cal_meta["call_floor"] = timing.DESCRIPTION
+        _record_call_floor(meta, cal["call_floor_s"])
+
+
+def _record_call_floor(meta: dict, floor_s: float) -> None:
+    """Keep the smallest call floor of the run (a calibration's, or the sample after a unit) in run.json's record."""
+    cal_meta = meta["calibration"]
+    cal_meta["call_floor_s"] = min(floor_s, cal_meta.get("call_floor_s", math.inf))
+    cal_meta["call_floor_samples"] = cal_meta.get("call_floor_samples", 0) + 1
+    cal_meta["call_floor"] = timing.DESCRIPTION
 
 
 def _schedule(cfg: RunConfig, units: _Units, journal: Journal, meta: dict, meta_path: Path, modules, bar) -> None:
@@ -1087,6 +1102,8 @@ def _schedule(cfg: RunConfig, units: _Units, journal: Journal, meta: dict, meta_
                                 start_failures = 0
                             _record_calibration(meta, session, w.wid, msg[1])
                             report.write_json(meta_path, meta)
+                        elif kind == "floor":
+                            _record_call_floor(meta, msg[1])
                         elif kind == "fatal":
                             raise RunError(f"a worker process could not start: {msg[1]}")
                         elif kind == "start":

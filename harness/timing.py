@@ -34,7 +34,8 @@ CONFIGURATIONS = 8
 DAMPING = 0.05
 DESCRIPTION = (f"call_floor_s: the fastest of {REPEATS} blocks of {CALLS} calls (MuJoCo FK + Jacobian of the {ROBOT}, "
                f"then the 6x6 damped least-squares solve) per calibration, divided by {CALLS}; the run's is the "
-               f"minimum over every calibration of every worker")
+               f"minimum over every calibration of every worker and the samples each worker takes after every unit "
+               f"of trials")
 
 _instance: "LocalCalibration | None" = None
 
