@@ -54,7 +54,7 @@ in ``iters med`` (deterministic for a given seed: gate on it). A floor needs man
 iterations per group to find quiet moments: with 20 trials of a few iterations each
 (``--quick``) it is as noisy as a median, so gate timing on n = 200.
 
-**Re-measuring** (``--confirm N``, default 2). Floors cannot see past a window in which a
+**Re-measuring** (``--confirm N``, default 3). Floors cannot see past a window in which a
 co-tenant slows a whole group (a CI run measured x1.43 on panda/dls/near-singular while
 the same solver gave x0.995 on the other suite). So a group slower on the time floor is run
 again from NEW's run.json arguments (same seed, same targets, the code installed here,
@@ -85,7 +85,7 @@ KEY_COLUMNS = ("robot", "solver", "suite")
 NUMERIC_COLUMNS = tuple(c for c in SUMMARY_COLUMNS if c not in KEY_COLUMNS)
 FLOOR_METRIC = "time_floor_norm"  # derived from trials.csv and run.json (see the module docstring)
 FLOOR_BLOCK = 20  # trials per block of the paired floor ratio
-DEFAULT_CONFIRM = 2  # reruns of NEW's slower group before it is called slower (compare and gate --confirm)
+DEFAULT_CONFIRM = 3  # reruns of NEW's slower group before it is called slower (compare and gate --confirm)
 METRICS = NUMERIC_COLUMNS + (FLOOR_METRIC,)
 # Arguments of `ikbench run` that change what a success is: runs that differ in them are not comparable.
 TOLERANCE_ARGS = ("tol_pos", "tol_rot", "strict")

@@ -28,7 +28,7 @@ parsed, an unknown key (named, with the valid ones), a malformed expression, a l
 robot or solver name that does not exist, or a DIR or baseline that is not a run raise
 :class:`robots.errors.InputError` or :class:`robots.errors.RunError` (exit 2).
 
-**Re-measuring a timing failure** (``--confirm N``, default 2). Reliability, iteration and
+**Re-measuring a timing failure** (``--confirm N``, default 3). Reliability, iteration and
 limit figures are deterministic for a seed; times are not. A shared machine has windows of
 a second or more in which a co-tenant slows a whole unit of trials, and no floor or median
 taken inside that unit can see past it (the CI run of commit ac12b60 measured time_ratio

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from harness import cli, runner
-from harness.compare import FLOOR_METRIC, Run, load_run, pool
+from harness.compare import DEFAULT_CONFIRM, FLOOR_METRIC, Run, load_run, pool
 from harness.gate import confirm, evaluate, load_rules
 
 KEY = ("planar2", "dls", "reachable")
@@ -82,8 +82,8 @@ def test_a_noisy_moment_fails_as_measured_and_passes_when_re_measured(tmp_path, 
     assert rc == 0, out
     # normally one rerun; a second one if the first met a noisy moment of its own
     reruns = err.splitlines()
-    assert reruns[0] == "gate: timing of planar2/dls/reachable failed; re-measuring it (rerun 1 of 2)"
-    assert len(reruns) in (1, 2)
+    assert reruns[0] == f"gate: timing of planar2/dls/reachable failed; re-measuring it (rerun 1 of {DEFAULT_CONFIRM})"
+    assert 1 <= len(reruns) <= DEFAULT_CONFIRM
     speed = _row(out, "speed")
     assert float(speed.split()[5]) <= 2.0 and " pass " in speed
     assert f"passed on rerun {len(reruns)} (measured " in speed
@@ -96,7 +96,7 @@ def test_a_real_slowdown_fails_the_run_and_every_rerun(tmp_path, capsys, base, m
     rules = _rules(tmp_path, base)
     monkeypatch.setenv("IKBENCH_TEST_SLOWDOWN", "dls=8")
     run = _run(tmp_path / "run")
-    rc, out, err = _gate(capsys, run, rules)
+    rc, out, err = _gate(capsys, run, rules, "--confirm", "2")
     assert rc == 1
     assert len(err.splitlines()) == 2 and err.splitlines()[1].endswith("(rerun 2 of 2)")
     speed = _row(out, "speed")
@@ -158,7 +158,7 @@ def test_compare_re_measures_a_slower_group_of_new_and_calls_it_ok(tmp_path, cap
     rc, out, err = _compare(capsys, base, new, "--max-slowdown", "2")
     assert rc == 0, out
     assert err.splitlines()[0].startswith("compare: planar2/dls/reachable is slower (x")
-    assert err.splitlines()[0].endswith("re-measuring NEW (rerun 1 of 2)")
+    assert err.splitlines()[0].endswith(f"re-measuring NEW (rerun 1 of {DEFAULT_CONFIRM})")
     line = _verdict(out)
     assert "ok (time x" in line and "re-measured: x" in line
     assert out.splitlines()[-1] == "no regression in 1 groups"
@@ -168,7 +168,7 @@ def test_compare_keeps_a_real_slowdown_after_its_reruns(tmp_path, capsys, base, 
     """IKBENCH_TEST_SLOWDOWN=dls=8: slower in NEW and both reruns; the reason lists all three ratios."""
     monkeypatch.setenv("IKBENCH_TEST_SLOWDOWN", "dls=8")
     new = _run(tmp_path / "new")
-    rc, out, err = _compare(capsys, base, new, "--max-slowdown", "2")
+    rc, out, err = _compare(capsys, base, new, "--max-slowdown", "2", "--confirm", "2")
     assert rc == 1 and len(err.splitlines()) == 2
     line = _verdict(out)
     assert "REGRESSION: time x" in line and "> 2 in NEW and 2 reruns (x" in line
