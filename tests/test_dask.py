@@ -47,6 +47,16 @@ def _rows(path, drop=report.TIME_COLUMNS):
     return [[v for i, v in enumerate(r) if i not in idx] for r in rows]
 
 
+def _trials_by_solver(out) -> dict[str, dict[int, dict]]:
+    """trials.csv of the run in ``out`` as {solver: {trial index: row}}."""
+    with open(out / "trials.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    by: dict[str, dict[int, dict]] = {}
+    for r in rows:
+        by.setdefault(r["solver"], {})[int(r["trial"])] = r
+    return by
+
+
 def _assert_same_trials(out, ref):
     assert _rows(out / "trials.csv") == _rows(ref / "trials.csv")
     assert (out / "histories.csv").read_bytes() == (ref / "histories.csv").read_bytes()
@@ -142,14 +152,12 @@ def test_a_trial_that_kills_every_worker_is_an_error_row(cluster, tmp_path):
                            workers=2, executor="dask", scheduler=c.scheduler_address)
     out = tmp_path / "die"
     runner.run(cfg, out, progress=False)
-    with open(out / "trials.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
-    die = {int(r["trial"]): r for r in rows if r["solver"] == "fault-die"}
-    dls = {int(r["trial"]): r for r in rows if r["solver"] == "dls"}
+    by = _trials_by_solver(out)
+    die, dls = by["fault-die"], by["dls"]
     assert sorted(die) == list(range(8))
     assert die[5]["status"] == "error"
     assert die[5]["error"] == "worker process died while running this trial, on every worker Dask retried it on"
-    keep = [k for k in rows[0] if k not in report.TIME_COLUMNS + ("solver",)]
+    keep = [k for k in report.TRIAL_COLUMNS if k not in report.TIME_COLUMNS + ("solver",)]
     for i in set(range(8)) - {5}:
         assert {k: die[i][k] for k in keep} == {k: dls[i][k] for k in keep}
 
@@ -243,12 +251,10 @@ def test_a_solve_that_ignores_its_deadline_costs_only_its_trial(cluster, tmp_pat
                            workers=2, timeout=0.3, executor="dask", scheduler=c.scheduler_address)
     out = tmp_path / "hang"
     runner.run(cfg, out, progress=False)
-    with open(out / "trials.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
-    hang = {int(r["trial"]): r for r in rows if r["solver"] == "fault-hang"}
-    dls = {int(r["trial"]): r for r in rows if r["solver"] == "dls"}
+    by = _trials_by_solver(out)
+    hang, dls = by["fault-hang"], by["dls"]
     assert sorted(hang) == list(range(6))
-    keep = [k for k in rows[0] if k not in report.TIME_COLUMNS + ("solver",)]
+    keep = [k for k in report.TRIAL_COLUMNS if k not in report.TIME_COLUMNS + ("solver",)]
     for i, r in hang.items():
         if int(r["seed"]) % 3 == 0:
             assert (r["status"], r["error"]) == ("timeout", "solve overran --timeout 0.3 s and ignored its deadline; "
