@@ -99,7 +99,8 @@ BAD = [
      "unknown robot 'pandda'; known: gen3, iiwa7, panda, planar2, planar3, scara, ur5e, ur5e-rail; "
      "did you mean 'panda'?"),
     (["run", "--suites", "reach"],
-     "unknown suite 'reach'; known: near-singular, reachable, trajectory, unreachable; did you mean 'reachable'?"),
+     "unknown suite 'reach'; known: near-singular, reachable, sim-path, sim-reach, sim-singular, trajectory, "
+     "unreachable; did you mean 'sim-reach'?"),
     (["run", "--n", "0"], "argument --n: must be a positive integer, got '0'"),
     (["run", "--n", "-5"], "argument --n: must be a positive integer, got '-5'"),
     (["run", "--n", "ten"], "argument --n: must be a positive integer, got 'ten'"),

@@ -114,7 +114,8 @@ def test_dynamic_mode_is_physically_simulated_not_integrated():
 
 
 class _TargetOnly:
-    """An iterative solver seen through solve() only (no step): run_episode drives to its joint target."""
+    """An iterative solver seen through solve() only (no step): run_episode solves each period from the
+    measured q and drives toward its answer."""
 
     def __init__(self):
         self.inner = solvers.make("dls")
@@ -127,12 +128,13 @@ class _TargetOnly:
 
 @pytest.mark.parametrize("mode", ["kinematic", "dynamic"])
 def test_run_episode_drives_to_the_joint_target_of_a_non_differential_solver(mode):
-    """A solver without step gives a joint target once per target; the env reaches it."""
+    """A solver without step solves once per control period, warm-started at the measured q; the
+    command, rate-limited by the velocity limits, takes the arm to the target."""
     env = ReachEnv("planar2", mode=mode, start="home")
     s = _TargetOnly()
     out = harness.run_episode(env, s, seed=2)
     assert out["success"], out
-    assert s.calls == 1
+    assert s.calls == out["steps"] > 1
 
 
 def test_run_episode_tracks_every_frame_of_a_trajectory():

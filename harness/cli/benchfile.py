@@ -89,6 +89,7 @@ OPTIONS = {
     "batch": ("batch", _bool), "quick": ("quick", _bool), "out": ("out", _text),
     "executor": ("executor", _choice(config.EXECUTORS)), "scheduler": ("scheduler", _text),
     "package_path": ("package_path", _names),
+    "sim": ("sim", _choice(config.SIM_MODES)), "sim_n": ("sim_n", _typed(pos_int)),
 }
 TABLES = ("robot", "solver")
 

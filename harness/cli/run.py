@@ -26,7 +26,7 @@ from .args import bounded_float, bounded_int, names, nonneg_int, pos_float, pos_
 
 TOL_TEXT = {"default": "1e-4 m, 1e-3 rad", "strict": "1e-5 m, 1e-4 rad", "loose": "5e-3 m, 0.05 rad"}
 RUN_RESULT_OPTIONS = ("robots", "solvers", "suites", "n", "seed", "start", "tol_pos", "tol_rot", "strict", "tol",
-                      "protocol", "searches", "budget_ms", "quick",
+                      "protocol", "searches", "budget_ms", "quick", "sim", "sim_n",
                       "timeout", "max_iters", "batch", "out", "config", "package_path")
 TOL_OPTIONS = ("tol", "strict", "tol_pos", "tol_rot")
 
@@ -51,6 +51,12 @@ def add_subcommand(sub) -> None:
     p.add_argument("--suites", type=names, metavar="X,..",
                    help=f"suites of {', '.join(suites.SUITES)} (default: {','.join(suites.DEFAULT_SUITES)})")
     p.add_argument("--n", type=pos_int, metavar="N", help=f"trials per robot x solver x suite (default {config.DEFAULT_N})")
+    p.add_argument("--sim", choices=config.SIM_MODES,
+                   help="how the sim suites move the arm: dynamic (default; MuJoCo with gravity, position actuators "
+                        "tracking the command) or kinematic (q += the command)")
+    p.add_argument("--sim-n", type=pos_int, metavar="N",
+                   help=f"episodes per robot x solver x sim suite (default: --n if given, else {config.DEFAULT_SIM_N}; "
+                        f"{config.QUICK_SIM_N} with --quick)")
     p.add_argument("--seed", type=nonneg_int, metavar="S", help="run seed (default 0)")
     p.add_argument("--start", choices=suites.STARTS, help="start configurations: random (default) or home")
     p.add_argument("--tol-pos", type=pos_float, metavar="M", help="position tolerance [m] (default 1e-4)")
@@ -145,6 +151,8 @@ def merge_file(args):
     if args.n is not None or args.quick:
         opts.pop("n", None)
         opts.pop("quick", None)
+        if args.sim_n is None:
+            opts.pop("sim_n", None)
     for dest, value in opts.items():
         if getattr(args, dest, None) in (None, False):
             setattr(args, dest, value)
@@ -199,6 +207,10 @@ def run_config(args):
     if not suites_:
         raise InputError("--suites is empty")
     tol_pos, tol_rot = config.TOLERANCES[preset or "default"]
+    if args.sim_n is not None:
+        sim_n = args.sim_n
+    else:
+        sim_n = config.QUICK_SIM_N if args.quick else (args.n or config.DEFAULT_SIM_N)
     cfg = config.RunConfig(
         robots=robots_, solvers=solvers_, suites=suites_,
         n=config.QUICK_N if args.quick else (args.n or config.DEFAULT_N),
@@ -210,7 +222,8 @@ def run_config(args):
         budget_ms=args.budget_ms if args.budget_ms is not None else config.DEFAULT_BUDGET_MS,
         timeout=args.timeout if args.timeout is not None else config.DEFAULT_TIMEOUT,
         workers=args.workers or (os.cpu_count() or 1), batch=bool(args.batch), executor=args.executor or "local",
-        scheduler=args.scheduler)
+        scheduler=args.scheduler, sim=args.sim or config.DEFAULT_SIM,
+        sim_n=sim_n if any(suites.is_sim(x) for x in suites_) else None)
     out = Path(args.out) if args.out else _default_out()
     return cfg, out
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ..rundir.reader import RunDir
+from ..task import suites
 from .fmt import text_table
 
 REPORT_COLUMNS = (  # (header, summary column, kind)
@@ -13,6 +14,21 @@ REPORT_COLUMNS = (  # (header, summary column, kind)
     ("norm", "time_norm_median", "g"), ("pos err m", "pos_err_median", "g"), ("rot err rad", "rot_err_median", "g"),
     ("raw|dq| p95", "max_dq_raw_p95", "g"), ("limit viol.", "limit_violations", "int"),
 )
+
+SIM_REPORT_COLUMNS = (  # the sim suites' table: what an episode measured
+    ("robot", "robot", "str"), ("solver", "solver", "str"), ("suite", "suite", "str"), ("n", "n", "int"),
+    ("success %", "success_rate", "pct"), ("95% CI", None, "ci"), ("steps", "steps_median", "int"),
+    ("track err m", "track_err_max_median", "g"), ("p95", "track_err_max_p95", "g"),
+    ("demand/vmax", "qd_demand_peak_median", "g"), ("p95", "qd_demand_peak_p95", "g"),
+    ("moved/vmax", "qd_peak_median", "g"), ("vel hits", "vel_limit_hits_median", "g"),
+    ("flips", "flips_median", "g"), ("p95", "flips_p95", "g"), ("jerk", "jerk_rms_median", "g"),
+    ("step us", "step_time_p50_s_median", "us"), ("p99 us", "step_time_p99_s_median", "us"),
+)
+SIM_LEGEND = ("sim suites: track err = the largest tracking error of an episode (median, p95 over episodes); "
+              "demand/vmax = the largest joint speed the solver asked for, moved/vmax = the largest the arm moved "
+              "at, as fractions of the joint's velocity limit; vel hits = control periods whose command was "
+              "scaled into the limits; flips = periods where some joint was asked to move more than 0.5 rad; "
+              "jerk = RMS rad/s^3; step = compute per control period (median, p99 within an episode)")
 
 
 def _cell(v, kind):
@@ -25,6 +41,8 @@ def _cell(v, kind):
         return f"{x:.0f}"
     if kind == "time":
         return f"{x * 1e3:.3g}"
+    if kind == "us":
+        return f"{x * 1e6:.3g}"
     return f"{x:.2g}"
 
 
@@ -32,13 +50,13 @@ def _rate(v) -> float:
     return -1.0 if v in ("", None) else float(v)
 
 
-def format_summary(rows: list[dict]) -> str:
+def format_summary(rows: list[dict], columns=REPORT_COLUMNS) -> str:
     """The summary table as text, sorted by robot, then success rate (highest first), solver, suite."""
     rows = sorted(rows, key=lambda r: (r["robot"], -_rate(r["success_rate"]), r["solver"], r["suite"]))
     body = []
     for r in rows:
         line = []
-        for _, col, kind in REPORT_COLUMNS:
+        for _, col, kind in columns:
             if kind == "ci":
                 lo, hi = r["success_ci_low"], r["success_ci_high"]
                 line.append("-" if "" in (lo, hi) or None in (lo, hi) else f"{100 * float(lo):.0f}-{100 * float(hi):.0f}")
@@ -47,8 +65,8 @@ def format_summary(rows: list[dict]) -> str:
             else:
                 line.append(_cell(r[col], kind))
         body.append(line)
-    right = {i for i, (_, _, kind) in enumerate(REPORT_COLUMNS) if kind != "str"}
-    return text_table([h for h, _, _ in REPORT_COLUMNS], body, right=right, rule=True)
+    right = {i for i, (_, _, kind) in enumerate(columns) if kind != "str"}
+    return text_table([h for h, _, _ in columns], body, right=right, rule=True)
 
 
 def report(run_dir) -> str:
@@ -64,8 +82,18 @@ def report(run_dir) -> str:
             f"tol_pos {meta.arg('tol_pos', '?')} m, tol_rot {meta.arg('tol_rot', '?')} rad, protocol {protocol}; "
             f"success = pose within tolerance and q inside the limits")
     notes = [f"skipped {s.get('solver')} on {s.get('robot')}: {s.get('reason')}" for s in meta.skipped]
+    if meta.arg("sim_n") is not None:
+        head += f"; sim suites: {meta.arg('sim_n')} episodes, {meta.arg('sim', '?')} mode"
     d.check_summary()  # every value a number, every row whole: RunError in one line if not
-    text = head + "\n" + format_summary(d.summary_dicts())
+    rows = d.summary_dicts()
+    point = [r for r in rows if not suites.is_sim(r["suite"])]
+    sim = [r for r in rows if suites.is_sim(r["suite"])]
+    parts = [head]
+    if point:
+        parts.append(format_summary(point))
+    if sim:
+        parts += [format_summary(sim, SIM_REPORT_COLUMNS), SIM_LEGEND]
+    text = "\n".join(parts)
     if notes:
         text += "\n" + "\n".join(notes)
     return text

@@ -20,10 +20,17 @@ DEFAULT_N = 200
 # workspace around the shoulder, which a rail or a SCARA does not have.
 DEFAULT_ROBOTS = ("iiwa7", "panda", "planar2", "planar3", "ur5e")
 QUICK_N = 20
+# Episodes per robot x solver x sim suite when --n is not given: an episode is a closed-loop run of
+# 40-200 control periods, each a solve and a physics period, so a sim suite holds fewer trials.
+DEFAULT_SIM_N = 8
+QUICK_SIM_N = 4
+SIM_MODES = ("kinematic", "dynamic")
+DEFAULT_SIM = "dynamic"
 DEFAULT_TIMEOUT = 30.0  # [s] per solve: generous, a loaded machine must not turn slow solves into timeouts
 DEFAULT_MAX_ITERS = 200
 HISTORY_TRIALS = 10  # histories are kept for trials 0..HISTORY_TRIALS-1 of each combination
 FRAME_TRIALS = 1000  # frames.csv keeps the frames of trajectory trials 0..FRAME_TRIALS-1
+SIM_FRAME_TRIALS = 8  # and the control periods of sim episodes 0..SIM_FRAME_TRIALS-1
 MAX_TIMEOUT = 1e6  # [s] the largest --timeout (11 days): a deadline in ns must fit the solvers' 64-bit clocks
 MAX_ITERS = 10**9  # the largest --max-iters: an iteration count must fit the compiled solvers' integers
 WARMUP_LIMIT = 60.0  # [s] a warm-up solve (loading, compiling; never timed) may take this much beyond the hard limit
@@ -74,6 +81,8 @@ class RunConfig:
         protocol: "single", "searches" or "time" (harness/run/protocol.py).
         searches: searches per target under the "searches" protocol.
         budget_ms: wall-clock budget per target under the "time" protocol [ms].
+        sim: the simulation mode of the sim suites, "kinematic" or "dynamic".
+        sim_n: episodes per robot x solver x sim suite (None: ``n``).
     """
 
     robots: tuple[RobotRef, ...]
@@ -95,6 +104,12 @@ class RunConfig:
     protocol: str = DEFAULT_PROTOCOL
     searches: int = DEFAULT_SEARCHES
     budget_ms: float = DEFAULT_BUDGET_MS
+    sim: str = DEFAULT_SIM
+    sim_n: int | None = None
+
+    def n_for(self, suite: str) -> int:
+        """Trials per combination of ``suite``: ``sim_n`` for a sim suite when given, else ``n``."""
+        return self.sim_n if self.sim_n is not None and suites.is_sim(suite) else self.n
 
     def __post_init__(self):
         given = [isinstance(r, (RobotRef, dict)) for r in self.robots]
@@ -110,6 +125,10 @@ class RunConfig:
             positive_int(key, getattr(self, key))
         if self.protocol not in PROTOCOLS:
             raise UnknownNameError("protocol", self.protocol, PROTOCOLS)
+        if self.sim not in SIM_MODES:
+            raise UnknownNameError("sim mode", self.sim, SIM_MODES)
+        if self.sim_n is not None:
+            positive_int("sim_n", self.sim_n)
         for key in ("tol_pos", "tol_rot", "timeout", "budget_ms"):
             v = getattr(self, key)
             if not isinstance(v, (int, float)):  # a string is no tolerance here

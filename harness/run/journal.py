@@ -91,7 +91,7 @@ def _step_rows(rows_ok, key: tuple[str, str, str], ncols: int, limit: int) -> tu
             why.append(f"trial {row[3]!r} or step {row[4]!r} out of range")
             continue
         try:
-            [float(v) for v in row[5:]]
+            [float(v) for v in row[5:] if v != ""]  # a frame row leaves the sim columns empty off the sim suites
         except ValueError:
             why.append(f"trial {t}: a value is not a number")
             continue
@@ -200,12 +200,13 @@ class Journal:
                 continue
             drops: list[str] = []
             steps = {}
-            for kind, ncols, limit in (("hist", len(HISTORY_COLUMNS), min(cfg.n, cfg.history_trials)),
-                                       ("frames", len(FRAME_COLUMNS), cfg.n)):
+            n = cfg.n_for(c.suite)
+            for kind, ncols, limit in (("hist", len(HISTORY_COLUMNS), min(n, cfg.history_trials)),
+                                       ("frames", len(FRAME_COLUMNS), n)):
                 rows = _decoded_rows(paths[kind]) if paths[kind].exists() else iter(())
                 steps[kind], why = _step_rows(rows, c.key, ncols, limit)
                 drops += why
-            done = Done(cfg.n)
+            done = Done(n)
             kept = {"hist": [], "frames": []}
             tmp = AtomicWriter(paths["trials"])
             with tmp as f:
@@ -235,7 +236,7 @@ class Journal:
             return "a line that is not valid UTF-8 CSV"
         if len(row) != JOURNAL_TRIAL_CELLS:
             return f"a line of {len(row)} cells, expected {JOURNAL_TRIAL_CELLS}"
-        why = trial_row_problem(row[:NTRIAL], c.key, cfg.seed, cfg.n, cfg.tol_pos)
+        why = trial_row_problem(row[:NTRIAL], c.key, cfg.seed, cfg.n_for(c.suite), cfg.tol_pos)
         if why:
             return why
         idx = int(row[3])

@@ -47,6 +47,7 @@ from ..rundir.lock import RunLock
 from ..rundir.meta import RunMeta
 from ..rundir.schema import FRAME_COLUMNS, HISTORY_COLUMNS, SUMMARY_COLUMNS, TRIAL_COLUMNS
 from ..rundir.stats import summarize
+from ..task import suites
 from . import executors
 from .config import RunConfig, load_plugins
 from .journal import JOURNAL, Journal
@@ -85,6 +86,16 @@ def protocol_record(cfg: RunConfig) -> dict:
         d["searches"] = cfg.searches
     if cfg.protocol == "time":
         d["budget_ms"] = cfg.budget_ms
+    if any(suites.is_sim(x) for x in cfg.suites):
+        from ..task import paths
+        from ..task.physics import CONTROL_DT
+
+        d["sim"] = {"mode": cfg.sim, "episodes": cfg.sim_n, "control_dt_s": CONTROL_DT,
+                    "reach_steps": paths.SIM_REACH_STEPS, "track_band": list(paths.TRACK_BAND),
+                    "flip_threshold": paths.FLIP_THRESHOLD,
+                    "note": "in every protocol, an episode's solver makes one step (differential methods) or one "
+                            "search warm-started at the measured q (any other) per control period; the command is "
+                            "scaled into the velocity limits"}
     return d
 
 
@@ -208,7 +219,8 @@ def _session(cfg, out: Path, resume: bool, progress: bool, executor, combos, met
         journal.recover()
         for note in journal.check(combos, cfg):
             print(note, file=sys.stderr)
-    units = Units(combos, cfg, lambda index: journal.done(index, cfg.n), cfg.workers)
+    n_of = {c.index: cfg.n_for(c.suite) for c in combos}
+    units = Units(combos, cfg, lambda index: journal.done(index, n_of[index]), cfg.workers)
     remaining = units.remaining
     modules = sorted({cfg.solver(c.solver).cls().__module__ for c in combos} | set(load_plugins()))
     modules = [m for m in modules if m != "__main__"]
@@ -229,7 +241,7 @@ def _session(cfg, out: Path, resume: bool, progress: bool, executor, combos, met
 
 def finalize(out: Path, cfg: RunConfig, combos: list[Combo], journal: Journal) -> None:
     """Write trials.csv, summary.csv, histories.csv and frames.csv from the journal, sorted, atomically."""
-    want_frames = "trajectory" in cfg.suites
+    want_frames = any(x == "trajectory" or suites.is_sim(x) for x in cfg.suites)
     ntr = len(TRIAL_COLUMNS)
     with AtomicWriter(out / "trials.csv") as ft, AtomicWriter(out / "summary.csv") as fs, \
             AtomicWriter(out / "histories.csv") as fh, \
@@ -245,10 +257,11 @@ def finalize(out: Path, cfg: RunConfig, combos: list[Combo], journal: Journal) -
             by_trial: dict[int, list[str]] = {}
             for r in journal.rows(c.index, "trials", ntr):
                 by_trial.setdefault(int(r[3]), r)
-            missing = [i for i in range(cfg.n) if i not in by_trial]
+            n = cfg.n_for(c.suite)
+            missing = [i for i in range(n) if i not in by_trial]
             if missing:
                 raise RunError(f"run incomplete: {c.robot} {c.solver} {c.suite} lacks trials {missing[:5]}")
-            rows = [by_trial[i] for i in range(cfg.n)]
+            rows = [by_trial[i] for i in range(n)]
             wt.writerows(rows)
             s = summarize([dict(zip(TRIAL_COLUMNS, r)) for r in rows])
             ws.writerow([fmt(s[k]) for k in SUMMARY_COLUMNS])

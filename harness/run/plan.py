@@ -67,12 +67,13 @@ class Units:
     """
 
     def __init__(self, combos, cfg: RunConfig, done, workers: int):
-        self.size = max(1, min(UNIT_MAX, math.ceil(cfg.n / max(1, 2 * workers))))
+        self.size = max(1, min(UNIT_MAX, math.ceil(max(cfg.n_for(c.suite) for c in combos or [Combo(0, "", "", "")])
+                                                  / max(1, 2 * workers))))
         self.cfg = cfg
         self.done = done
         self.combos = combos
         self.back: deque = deque()
-        self.remaining = sum(cfg.n - len(done(c.index)) for c in combos)
+        self.remaining = sum(cfg.n_for(c.suite) - len(done(c.index)) for c in combos)
         self._gen = self._make()
         self._next = next(self._gen, None)
 
@@ -84,7 +85,7 @@ class Units:
         for c in self.combos:
             done = self.done(c.index)
             chunk: list[int] = []
-            for i in range(self.cfg.n):  # never a list of all n indices: memory stays bounded for any n
+            for i in range(self.cfg.n_for(c.suite)):  # never a list of all n indices: memory stays bounded for any n
                 if i not in done:
                     chunk.append(i)
                     if len(chunk) == self.size:

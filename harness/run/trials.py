@@ -18,7 +18,7 @@ import numpy as np
 from ..rundir.schema import TRIAL_COLUMNS
 from ..task import suites
 from ..task.check import Checker
-from .config import FRAME_TRIALS, RunConfig
+from .config import FRAME_TRIALS, SIM_FRAME_TRIALS, RunConfig
 from .plan import Combo
 from .protocol import Searcher
 from .timing import no_tick, one_line, timed
@@ -238,12 +238,66 @@ def run_trajectory_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floo
         manip_min = min(manip_min, s.min_manipulability(found))
         if trial.index < FRAME_TRIALS:
             frows.append([combo.robot, combo.solver, combo.suite, trial.index, k, chk.pos_err, chk.rot_err, dq,
-                          chk.manipulability])
+                          chk.manipulability, None, None, None, None, None])
         q = chk.q.copy()
     row = trial_row(combo, trial, success=ok, pose_ok=pose_all, status=status, iterations=iters,
                     searches=len(trial.targets), pos_err=pos_max, rot_err=rot_max, max_dq_norm=step_max,
                     max_dq_raw=raw_max, min_manipulability=manip_min, limit_violation=viol_max, error=note,
                     **_times(total, iters, floor_s))
+    return row, [], frows
+
+
+def _sim_env(ctx: Context, suite: str, cfg: RunConfig):
+    """The worker's reach environment of a sim suite (one per suite, reused across episodes)."""
+    envs = ctx.__dict__.setdefault("_envs", {})
+    if suite not in envs:
+        from ..task.env import ReachEnv
+        from ..task.paths import SIM_REACH_STEPS
+
+        envs[suite] = ReachEnv(ctx.robot, suite, mode=cfg.sim, tol_pos=cfg.tol_pos, tol_rot=cfg.tol_rot,
+                               max_steps=SIM_REACH_STEPS if suite == "sim-reach" else None, start=cfg.start)
+    return envs[suite]
+
+
+def run_sim_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: float):
+    """An episode of the reach task in simulation (``harness.task.episode``): one row, and one
+    frames.csv row per control period for the first ``SIM_FRAME_TRIALS`` episodes.
+
+    The solver drives the arm each control period from the measured state: one step of a
+    differential method, or one search of any other solver warm-started at the measured q, in
+    every protocol. success: sim-reach, the target reached within tolerance inside the step
+    budget; the timed paths, every period's tracking error inside ``paths.TRACK_BAND``. pose_ok is
+    the same verdict (the physics keeps q inside the limits; limit_violation reports by how much
+    the simulated arm pressed past one). pos_err, rot_err: the final error (sim-reach) or the
+    largest tracking error (paths); iterations: summed over periods; searches: one per period;
+    time_s: the solver's compute summed over periods; max_dq_norm: the largest command sent
+    [rad]; max_dq_raw: the largest step asked for; min_manipulability: along the episode.
+    """
+    from ..task.episode import Servo, run_episode
+
+    env = _sim_env(ctx, combo.suite, cfg)
+    single, cap = ctx.searcher(cfg).single
+
+    def timer(call):
+        return timed(call, int(cfg.timeout * 1e9), ctx.tick)
+
+    servo = Servo(single, ctx.kin, cfg.tol_pos, cfg.tol_rot, cap, timer, trial.seed)
+    ep = run_episode(env, single, options={"trial": trial}, servo=servo, detail=True)
+    m = ep.metrics()
+    ok = ep.success
+    row = trial_row(combo, trial, success=ok, pose_ok=ok, status=ep.status, iterations=ep.iterations,
+                    searches=ep.steps, pos_err=ep.pos_err, rot_err=ep.rot_err,
+                    max_dq_norm=max(ep.step_norm) if ep.step_norm else None,
+                    max_dq_raw=max(ep.demand_norm) if ep.demand_norm else None,
+                    min_manipulability=min(ep.manipulability) if ep.manipulability else None,
+                    limit_violation=ep.limit_violation, error=ep.error, **m,
+                    **_times(ep.time_s, ep.iterations, floor_s))
+    frows = []
+    if trial.index < SIM_FRAME_TRIALS:
+        for k in range(len(ep.t)):
+            frows.append([combo.robot, combo.solver, combo.suite, trial.index, k, ep.track_pos[k], ep.track_rot[k],
+                          ep.step_norm[k], ep.manipulability[k + 1], ep.t[k], ep.qd_demand[k], ep.qd[k],
+                          int(ep.clipped[k]), ep.step_time[k]])
     return row, [], frows
 
 

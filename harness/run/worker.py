@@ -17,7 +17,8 @@ from . import messages as msg
 from .config import RunConfig, load_plugins
 from .plan import Combo
 from .timing import RECALIBRATE_EVERY, call_floor, no_tick, one_line
-from .trials import (Context, batchable, run_batch_trials, run_point_trial, run_trajectory_trial, trial_row,
+from .trials import (Context, batchable, run_batch_trials, run_point_trial, run_sim_trial, run_trajectory_trial,
+                     trial_row,
                      warm_up)
 
 TRIAL_CACHE = 4000  # trials a worker keeps, so the next solver on the robot does not draw them again
@@ -118,7 +119,8 @@ class WorkerState:
         try:
             ctx = self._context(combo, tick)
             robot = self.robots.setdefault(combo.robot, ctx.robot)
-            if (cfg.batch and combo.suite != "trajectory" and ctx.solver is not None and pending
+            if (cfg.batch and combo.suite != "trajectory" and not suites.is_sim(combo.suite) and ctx.solver is not None
+                    and pending
                     and batchable(ctx, cfg)):
                 trials = [self._trial(robot, combo.suite, idx) for idx in pending]
                 self._warm(ctx, combo, trials[0], send)
@@ -137,7 +139,8 @@ class WorkerState:
                     row, h, f = trial_row(combo, trial, error=ctx.error), [], []
                 else:
                     try:
-                        run = run_trajectory_trial if combo.suite == "trajectory" else run_point_trial
+                        run = (run_trajectory_trial if combo.suite == "trajectory" else
+                               run_sim_trial if suites.is_sim(combo.suite) else run_point_trial)
                         row, h, f = run(ctx, combo, trial, cfg, floor_s)
                     except (OSError, EOFError):
                         raise

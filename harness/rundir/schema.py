@@ -10,15 +10,24 @@ KEY_COLUMNS = ("robot", "solver", "suite")
 TRIAL_COLUMNS = ("robot", "solver", "suite", "trial", "seed", "success", "pose_ok", "status", "iterations",
                  "searches", "pos_err", "rot_err", "pos_err_excess", "time_s", "time_per_iter_s", "time_norm",
                  "max_dq_norm", "max_dq_raw", "min_manipulability", "limit_violation", "error")
+# The sim suites' episode columns, after the others (empty for the point suites).
+SIM_COLUMNS = ("sim_time_s", "steps", "track_err_max", "track_err_rms", "qd_demand_peak", "qd_peak",
+               "vel_limit_hits", "jerk_rms", "flips", "step_time_p50_s", "step_time_p99_s")
+TRIAL_COLUMNS = TRIAL_COLUMNS + SIM_COLUMNS
+SIM_SUMMARY_COLUMNS = tuple(f"{c}_{stat}" for c in SIM_COLUMNS for stat in ("median", "p95"))
 SUMMARY_COLUMNS = ("robot", "solver", "suite", "n", "success_rate", "success_ci_low", "success_ci_high",
                    "pose_ok_rate", "iters_median", "searches_median", "time_median_s", "time_p95_s",
                    "time_fail_median_s", "time_norm_median", "pos_err_median", "pos_err_p95", "pos_err_p99",
                    "pos_err_excess_median", "rot_err_median", "rot_err_p95", "rot_err_p99", "max_dq_norm_p95",
-                   "max_dq_raw_p95", "limit_violations")
+                   "max_dq_raw_p95", "limit_violations") + SIM_SUMMARY_COLUMNS
 HISTORY_COLUMNS = ("robot", "solver", "suite", "trial", "iter", "pos_err", "rot_err", "dq_norm")
-FRAME_COLUMNS = ("robot", "solver", "suite", "trial", "frame", "pos_err", "rot_err", "dq_norm", "manipulability")
-TIME_COLUMNS = ("time_s", "time_per_iter_s", "time_norm")  # trials.csv columns that vary between reruns
-SUMMARY_TIME_COLUMNS = ("time_median_s", "time_p95_s", "time_fail_median_s", "time_norm_median")
+FRAME_COLUMNS = ("robot", "solver", "suite", "trial", "frame", "pos_err", "rot_err", "dq_norm", "manipulability",
+                 "t_s", "qd_demand", "qd", "clipped", "step_time_s")  # the last five: sim suites only
+TIME_COLUMNS = ("time_s", "time_per_iter_s", "time_norm", "step_time_p50_s", "step_time_p99_s")  # vary between reruns
+SUMMARY_TIME_COLUMNS = ("time_median_s", "time_p95_s", "time_fail_median_s", "time_norm_median",
+                        "step_time_p50_s_median", "step_time_p50_s_p95", "step_time_p99_s_median",
+                        "step_time_p99_s_p95")
+FRAME_TIME_COLUMNS = ("step_time_s",)
 NUMERIC_SUMMARY_COLUMNS = tuple(c for c in SUMMARY_COLUMNS if c not in KEY_COLUMNS)
 LIMIT_TOL = 1e-9  # [rad] or [m]: a joint further than this outside its limits counts as a violation
 

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .schema import LIMIT_TOL
+from .schema import LIMIT_TOL, SIM_COLUMNS
 
 WILSON_Z = 1.959963984540054  # two-sided 95 %
 FLOOR_BLOCK = 20  # trials per block of the paired floor ratio
@@ -109,4 +109,5 @@ def summarize(rows: list[dict]) -> dict:
         "max_dq_norm_p95": _p95(_floats(rows, "max_dq_norm")),
         "max_dq_raw_p95": _p95(_floats(rows, "max_dq_raw")),
         "limit_violations": int(np.sum(lv > LIMIT_TOL)),
+        **{f"{c}_{stat}": f(_floats(rows, c)) for c in SIM_COLUMNS for stat, f in (("median", _median), ("p95", _p95))},
     }

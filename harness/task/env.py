@@ -56,13 +56,15 @@ class ReachEnv(gym.Env):
         render_mode: None or "rgb_array".
         width, height: image size [px] for rendering.
         ee_site: the end-effector site (or URDF link) of a robot given by path, instead of ``:ee``.
+        track_pos, track_rot: the tracking band of the timed paths (sim-path, sim-singular) [m], [rad]
+            (default ``harness.task.paths.TRACK_BAND``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1 / CONTROL_DT))}
 
     def __init__(self, robot="panda", suite="reachable", mode="kinematic", tol_pos=1e-4, tol_rot=1e-3,
                  max_steps=MAX_EPISODE_STEPS, start="random", rot_weight=0.1, render_mode=None, width=480, height=360,
-                 ee_site=None):
+                 ee_site=None, track_pos=None, track_rot=None):
         if isinstance(robot, (str, os.PathLike)):
             from ..run.specs import parse_robot
 
@@ -70,7 +72,7 @@ class ReachEnv(gym.Env):
         elif ee_site is not None:
             raise InputError("ee_site is for a robot given by name or path, not a loaded robots.Robot")
         self.robot = robot
-        self.task = ReachTask(self.robot, suite, tol_pos, tol_rot, start, rot_weight)
+        self.task = ReachTask(self.robot, suite, tol_pos, tol_rot, start, rot_weight, track_pos, track_rot)
         if mode not in MODES:
             raise UnknownNameError("mode", mode, MODES)
         self.max_steps = None if max_steps is None else positive_int("max_steps", max_steps)
@@ -122,7 +124,9 @@ class ReachEnv(gym.Env):
     def reset(self, *, seed=None, options=None):
         """Draw the target(s) and the start configuration from the suite with ``seed``.
 
-        ``options`` may give ``target`` (a Pose) and ``q0`` (dof,) to override the draw.
+        ``options`` may give ``trial`` (a ``suites.Trial`` of the env's suite, run as it is),
+        ``index`` (the trial index the draw is for: the path shape or crossing of the sim suites),
+        or ``target`` (a Pose) and ``q0`` (dof,) to override the draw.
         """
         super().reset(seed=seed)
         q0 = self.task.draw(int(self.np_random.integers(0, 2**62)), options)

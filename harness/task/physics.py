@@ -5,10 +5,13 @@ Physics knows joints, actuators and time, nothing of targets or rewards (the rea
 
 Modes:
     kinematic: q <- clip(q + dq, limits); only ``mj_kinematics`` runs when rendering.
-    dynamic: MuJoCo simulates the arm with gravity. The position actuators track q + dq
-        (q the measured joint angles) for one control period of ``mj_step``; the controller
-        feeds forward the bias forces (gravity and Coriolis, as an arm's own controller does),
-        so a solver's closed loop has no steady-state offset. Time is simulated time.
+    dynamic: MuJoCo simulates the arm with gravity for one control period of ``mj_step``. The
+        command q + dq (q the measured joint angles) is interpolated over the period, as an
+        arm's joint controller interpolates its setpoints: the position actuators track the
+        ramp q + dq t / T, and the controller feeds forward the bias forces (gravity and
+        Coriolis) and the damping (the actuators' and the joints') at the ramp's speed dq / T (velocity feed-forward),
+        so the arm follows a steady motion without lag and a solver's closed loop has no
+        steady-state offset. Time is simulated time.
 """
 
 from __future__ import annotations
@@ -51,6 +54,10 @@ class ArmPhysics:
                     self._act[robot.joint_ids.index(j)] = a
         if mode == "dynamic" and np.any(self._act < 0):
             raise InputError(f"robot {robot.name!r} has joints without a position actuator; dynamic mode needs one per joint")
+        # A position actuator's force is kp (ctrl - q) - kv qdot: biasprm holds (0, -kp, -kv).
+        # The feed-forward cancels it and the joint's passive damping at the commanded speed.
+        kv = np.where(self._act >= 0, -self.model.actuator_biasprm[np.maximum(self._act, 0), 2], 0.0)
+        self._kv = kv + self.model.dof_damping[self._dadr]
         self.q = np.array(robot.home, dtype=float)
         self.sim_time = 0.0
 
@@ -72,9 +79,13 @@ class ArmPhysics:
             self.data.qpos[self._qadr] = self.q
             return
         d = self.data
-        d.ctrl[self._act] = np.clip(self.q + dq, self.lo, self.hi)
-        for _ in range(self._nsub):
-            d.qfrc_applied[self._dadr] = d.qfrc_bias[self._dadr]  # the controller's feed-forward
+        q0 = self.q
+        goal = np.clip(q0 + dq, self.lo, self.hi)
+        step = goal - q0
+        ff = self._kv * step / (self._nsub * self.model.opt.timestep)  # cancels the damping at the ramp's speed
+        for k in range(1, self._nsub + 1):
+            d.ctrl[self._act] = q0 + step * (k / self._nsub)
+            d.qfrc_applied[self._dadr] = d.qfrc_bias[self._dadr] + ff  # the controller's feed-forward
             mujoco.mj_step(self.model, d)
         self.sim_time += self._nsub * self.model.opt.timestep
         self.q = d.qpos[self._qadr].copy()

@@ -1,8 +1,15 @@
 """The reach task: targets drawn from a suite, the pose error, the reward, termination, the observation.
 
 The task knows targets and errors, nothing of how the arm moves (:mod:`harness.task.physics`).
-Targets that move along a path (the trajectory suite) are part of the task: the current
-frame advances each time its target is reached; the task is done at the last one.
+Targets that move along a path are part of the task, not of the physics:
+
+- the trajectory suite: the current frame advances each time its target is reached; the task
+  is done at the last one;
+- the timed paths (sim-path, sim-singular): frame k is where the end effector should be at time
+  k * CONTROL_DT. The observation after period k shows frame k + 1 (where to be at the end of
+  the next period), and ``info`` the tracking error of the period just ended (its distance from
+  frame k). The task is done after the last frame's period; it succeeded when every period's
+  error stayed inside the tracking band (``track_pos``, ``track_rot``).
 
 Observation: a flat ``Box`` (float64) laid out as
 
@@ -36,9 +43,16 @@ class ReachTask:
         rot_weight: w in the reward -(pos_err + w rot_err) [m/rad].
     """
 
-    def __init__(self, robot, suite="reachable", tol_pos=1e-4, tol_rot=1e-3, start="random", rot_weight=0.1):
+    def __init__(self, robot, suite="reachable", tol_pos=1e-4, tol_rot=1e-3, start="random", rot_weight=0.1,
+                 track_pos=None, track_rot=None):
+        from .paths import TRACK_BAND
+
         self.robot = robot
         self.suite = suites.check_suite(suite)
+        self.timed = suites.is_timed_path(self.suite)
+        self.track_pos = positive_float("track_pos", TRACK_BAND[0] if track_pos is None else track_pos)
+        self.track_rot = positive_float("track_rot", TRACK_BAND[1] if track_rot is None else track_rot)
+        self.tracked = True
         self.start = suites.check_start(start)
         self.tol_pos = positive_float("tol_pos", tol_pos)
         self.tol_rot = positive_float("tol_rot", tol_rot)
@@ -69,8 +83,15 @@ class ReachTask:
         return self.frame == len(self.targets) - 1
 
     def draw(self, tseed: int, options=None) -> np.ndarray:
-        """Draw the trial of seed ``tseed`` (``options`` may give ``target`` and ``q0``); its start q."""
-        self.trial = suites.trial(self.suite, self.robot, 0, tseed, self.start)
+        """Draw the trial of seed ``tseed`` (``options`` may give ``trial``, a ``suites.Trial`` of this
+        suite to run as it is, or ``target`` and ``q0``); its start q."""
+        given = (options or {}).get("trial")
+        if given is not None:
+            if given.suite != self.suite:
+                raise InputError(f"the trial is of suite {given.suite!r}, the task's is {self.suite!r}")
+            self.trial = given
+        else:
+            self.trial = suites.trial(self.suite, self.robot, (options or {}).get("index", 0), tseed, self.start)
         self.targets = self.trial.targets
         q0 = self.trial.q0
         if options:
@@ -80,7 +101,8 @@ class ReachTask:
                 q0 = np.asarray(options["q0"], dtype=float)
                 if q0.shape != (self.robot.dof,) or not np.all(np.isfinite(q0)):
                     raise InputError(f"q0 must be {self.robot.dof} finite numbers, got {q0.tolist()}")
-        self.frame = 0
+        self.frame = 1 if self.timed and len(self.targets) > 1 else 0
+        self.tracked = True
         return q0
 
     def errors(self, p, R) -> tuple[float, float]:
@@ -108,13 +130,16 @@ class ReachTask:
             "limit_margin": float(np.min(np.minimum(q - self.lo, self.hi - q))),
             "frame": self.frame,
             "sim_time": sim_time,
-            "success": self.reached(pos_err, rot_err) and self.last_frame,
+            "success": not self.timed and self.reached(pos_err, rot_err) and self.last_frame,
         }
         return obs, info
 
     def after_step(self, q, sim_time: float):
         """(observation, reward, terminated, info) after a control period: a reached frame advances
-        the path; the last reached frame terminates the episode."""
+        the path; the last reached frame terminates the episode. On a timed path the frame
+        advances every period, and the period after the last frame terminates it."""
+        if self.timed:
+            return self._after_timed_step(q, sim_time)
         obs, info = self.observe(q, sim_time)
         terminated = False
         if self.reached(info["pos_err"], info["rot_err"]):
@@ -125,4 +150,19 @@ class ReachTask:
                 self.frame += 1
                 obs, info = self.observe(q, sim_time)
         reward = -(info["pos_err"] + self.rot_weight * info["rot_err"])
+        return obs, float(reward), terminated, info
+
+    def _after_timed_step(self, q, sim_time: float):
+        obs, info = self.observe(q, sim_time)  # errors to the frame this period aimed at
+        inside = info["pos_err"] <= self.track_pos and (self.position_only or info["rot_err"] <= self.track_rot)
+        self.tracked = self.tracked and inside
+        reward = -(info["pos_err"] + self.rot_weight * info["rot_err"])
+        terminated = self.last_frame
+        track = info["pos_err"], info["rot_err"], info["manipulability"], info["sigma_min"]
+        if not terminated:
+            self.frame += 1
+            obs, info = self.observe(q, sim_time)
+        info["pos_err"], info["rot_err"], info["manipulability"], info["sigma_min"] = track
+        info["track_frame"] = self.frame - (0 if terminated else 1)
+        info["success"] = terminated and self.tracked
         return obs, float(reward), terminated, info

@@ -16,6 +16,15 @@ Suites:
     trajectory: a path through keyframes (linear in position, slerp in orientation) sampled
         into frames that are tracked one after another with warm starts.
 
+Simulation suites, run as episodes of the reach task (:mod:`harness.task.env`), the arm moved
+by MuJoCo one control period at a time (:mod:`harness.task.paths` makes their paths):
+    sim-reach: a reachable target (as in ``reachable``) from the start configuration, reached
+        in closed loop within ``paths.SIM_REACH_STEPS`` control periods.
+    sim-path: a circle, square, figure eight or writing path (trial index mod 4) sized to the
+        workspace and timed, from a configuration on its first pose.
+    sim-singular: a timed path through one of the arm's singularities (trial index mod the
+        arm's crossings), from a configuration on its first pose.
+
 Start configurations: uniform random within limits (``start="random"``, drawn from a stream
 of its own) or the robot's home pose (``start="home"``).
 """
@@ -33,7 +42,8 @@ from robots.spatial import Pose, matrix_to_quat, quat_to_matrix, slerp
 
 from ..values import positive_int
 
-SUITES = ("reachable", "near-singular", "unreachable", "trajectory")
+SIM_SUITES = ("sim-reach", "sim-path", "sim-singular")
+SUITES = ("reachable", "near-singular", "unreachable", "trajectory") + SIM_SUITES
 DEFAULT_SUITES = ("reachable", "near-singular", "unreachable")
 STARTS = ("random", "home")
 
@@ -308,7 +318,22 @@ def _trajectory(robot, rng, srng, start):
     return tuple(frames), _start(robot, srng, start), "", keys[0]
 
 
-_MAKERS = {"reachable": _reachable, "near-singular": _near_singular, "unreachable": _unreachable,
+def _sim_path(robot, rng, srng, start, index):
+    from . import paths
+
+    frames, q0, kind = paths.sim_path(robot, _kin(robot), constants(robot), rng, index)
+    return frames, q0, kind, q0
+
+
+def _sim_singular(robot, rng, srng, start, index):
+    from . import paths
+
+    frames, q0, kind = paths.sim_singular(robot, _kin(robot), constants(robot), rng, index, _stretch)
+    return frames, q0, kind, q0
+
+
+_INDEXED = {"sim-path": _sim_path, "sim-singular": _sim_singular}  # makers that take the trial index
+_MAKERS = {"sim-reach": _reachable, "reachable": _reachable, "near-singular": _near_singular, "unreachable": _unreachable,
            "trajectory": _trajectory}
 
 
@@ -328,7 +353,10 @@ def trial(name: str, robot, index: int, seed: int, start: str = "random") -> Tri
         raise InputError(f"trial index must be >= 0, got {index}")
     tseed = trial_seed(seed, robot.name, name, index)
     rng, srng = _streams(tseed)
-    targets, q0, kind, q_ref = _MAKERS[name](robot, rng, srng, start)
+    if name in _INDEXED:
+        targets, q0, kind, q_ref = _INDEXED[name](robot, rng, srng, start, index)
+    else:
+        targets, q0, kind, q_ref = _MAKERS[name](robot, rng, srng, start)
     q0 = np.asarray(q0, dtype=float)
     q0.setflags(write=False)
     return Trial(robot.name, name, int(index), tseed, targets, q0, kind, q_ref)
@@ -346,6 +374,25 @@ def make(name: str, robot, n: int, seed: int = 0, start: str = "random") -> list
     return [trial(name, robot, i, seed, start) for i in range(positive_int("n", n))]
 
 
+def is_sim(name: str) -> bool:
+    """Whether suite ``name`` runs as episodes of the simulated reach task."""
+    return name in SIM_SUITES
+
+
+def is_timed_path(name: str) -> bool:
+    """Whether suite ``name``'s targets move with time (one frame per control period)."""
+    return name in ("sim-path", "sim-singular")
+
+
 def n_solves(name: str) -> int:
-    """Solves per trial: the number of frames for ``trajectory``, else 1."""
-    return 1 + (TRAJ_KEYFRAMES - 1) * TRAJ_FRAMES_PER_SEGMENT if name == "trajectory" else 1
+    """Solves per trial: the number of frames for ``trajectory``, the step budget for ``sim-reach``,
+    about the number of control periods of a path for the timed paths, else 1."""
+    if name == "trajectory":
+        return 1 + (TRAJ_KEYFRAMES - 1) * TRAJ_FRAMES_PER_SEGMENT
+    if name == "sim-reach":
+        from .paths import SIM_REACH_STEPS
+
+        return SIM_REACH_STEPS
+    if is_timed_path(name):
+        return 100
+    return 1
