@@ -29,7 +29,7 @@ from harness.task import suites  # noqa: E402
 
 ROBOTS = ("planar2", "panda")
 SOLVERS = ("dls",)
-SUITES = ("reachable", "near-singular", "trajectory")
+SUITES = ("reachable", "near-singular", "trajectory", "sim-path", "sim-singular")
 N = 3
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -46,7 +46,7 @@ def real_run(d):
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
-    """A small real run: planar2 and panda, dls, reachable + near-singular + trajectory, n=3."""
+    """A small real run: planar2 and panda, dls, reachable + near-singular + trajectory + two sim suites, n=3."""
     return real_run(tmp_path_factory.mktemp("run") / "run")
 
 
@@ -234,7 +234,8 @@ def test_the_animation_retracks_the_run_frame_by_frame(run_dir):
         robot = robots.load(name)
         trial = suites.trial("trajectory", robot, index, 0, "random")
         _, pe, re_ = animate.track_trajectory(robot, trial, solvers.make(solver), 1e-4, 1e-3, 200)
-        f = run.frames[(run.frames.robot == name) & (run.frames.solver == solver) & (run.frames.trial == index)]
+        f = run.frames[(run.frames.robot == name) & (run.frames.solver == solver) & (run.frames.trial == index)
+                       & (run.frames.suite == "trajectory")]
         assert len(f) == len(pe) == suites.n_solves("trajectory")
         np.testing.assert_allclose(pe, f["pos_err"], rtol=1e-6, atol=1e-12)
         np.testing.assert_allclose(re_, f["rot_err"], rtol=1e-6, atol=1e-9)
@@ -265,3 +266,19 @@ def test_plot_without_opengl_still_writes_the_figures_and_names_the_skipped_gifs
         skipped = [x for x in lines if x.startswith(f"skipped arm_{robot}.gif: cannot render with MUJOCO_GL='disable'")]
         assert len(skipped) == 1 and skipped[0].endswith("set MUJOCO_GL=egl or osmesa")
     assert not list(d.glob("*.gif"))
+
+
+def test_the_flip_animation_replays_the_worst_episode(tmp_path):
+    """pinv through the UR5e wrist singularity flips; flip.gif replays that episode (a GIF of several frames)."""
+    d = tmp_path / "flip"
+    cmd = [sys.executable, "-m", "harness.cli", "run", "--robots", "ur5e", "--solvers", "pinv,dls", "--suites",
+           "sim-singular", "--sim-n", "1", "--sim", "kinematic", "--workers", "1", "--out", str(d), "--no-progress"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    run = plots.load_run(d)
+    assert animate.worst_flip(run) == ("ur5e", "pinv", "sim-singular", 0)
+    data = animate.flip_gif(run)
+    assert data[:6] in (b"GIF87a", b"GIF89a")
+    import imageio.v3 as iio
+
+    assert len(iio.imread(data, index=None)) > 5

@@ -19,6 +19,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
 
 import robots  # noqa: E402
 import solvers  # noqa: E402
@@ -29,6 +30,8 @@ from ..run.specs import RobotRef, SolverSpec, file_change  # noqa: E402
 from ..task import suites  # noqa: E402
 from ..task.check import Checker  # noqa: E402
 from ..task.gl import headless_gl  # noqa: E402
+from ..task.paths import FLIP_THRESHOLD  # noqa: E402
+from ..task.physics import CONTROL_DT  # noqa: E402
 
 WIDTH, HEIGHT = 400, 300  # [px] of each GIF frame
 FRAME_MS = 80  # [ms] per frame in the GIF
@@ -326,4 +329,51 @@ def arm_gif(run, robot_name: str, *, trial_index: int | None = None) -> bytes:
     for i in idx:
         err = f"pos err {pe[i]:.1e} m" + ("" if robot.position_only else f", rot err {re[i]:.1e} rad")
         labels.append(f"{robot_name} | {name} | trajectory trial {trial_index} | frame {i}/{len(qs) - 1}\n{err}")
+    return gif_bytes(render_frames(robot, qs[idx], targets, labels))
+
+
+def worst_flip(run):
+    """(robot, solver, suite, trial) of the sim episode with the most flips in the run (ties: the largest
+    demanded joint speed); RunError when no sim episode flipped."""
+    t = run.trials
+    t = t[t["suite"].isin(("sim-path", "sim-singular"))].copy()
+    if t.empty:
+        raise RunError("no sim-path or sim-singular episodes in the run; the flip animation needs one")
+    t["flips_n"] = pd.to_numeric(t["flips"], errors="coerce").fillna(0)
+    t["demand"] = pd.to_numeric(t["qd_demand_peak"], errors="coerce").fillna(0)
+    t = t.sort_values(["flips_n", "demand"], ascending=False, kind="stable")
+    row = t.iloc[0]
+    if row["flips_n"] <= 0:
+        raise RunError("no sim episode of the run flipped; nothing to animate")
+    return str(row["robot"]), str(row["solver"]), str(row["suite"]), int(row["trial"])
+
+
+def flip_gif(run) -> bytes:
+    """A GIF of the sim episode with the most flips, replayed with the run's seed, mode and solver."""
+    from ..task.env import ReachEnv
+    from ..task.episode import Servo, run_episode
+
+    robot_name, solver_name, suite, index = worst_flip(run)
+    robot = run_robot(run, robot_name)
+    meta = run.meta
+    trial = suites.trial(suite, robot, index, int(meta.arg("seed", 0)))
+    spec = run_solvers(run).get(solver_name, SolverSpec(solver_name, solver_name))
+    solver = spec.make()
+    tol_pos = float(meta.arg("tol_pos", DEFAULT_TOL[0]))
+    tol_rot = float(meta.arg("tol_rot", DEFAULT_TOL[1]))
+    env = ReachEnv(robot, suite, mode=str(meta.arg("sim", "dynamic")), tol_pos=tol_pos, tol_rot=tol_rot,
+                   max_steps=None)
+    servo = Servo(solver, env.kin, tol_pos, tol_rot, int(meta.arg("max_iters", DEFAULT_MAX_ITERS)), seed=trial.seed)
+    ep = run_episode(env, solver, options={"trial": trial}, servo=servo, detail=True)
+    qs = np.asarray(ep.qs, float)
+    idx = np.unique(np.linspace(0, len(qs) - 1, min(len(qs), MAX_FRAMES)).round().astype(int))
+    targets = [trial.targets[min(i, len(trial.targets) - 1)] for i in idx]
+    labels = []
+    for i in idx:
+        k = max(0, i - 1)
+        demand = ep.qd_demand[k] if ep.qd_demand else 0.0
+        err = ep.track_pos[k] if ep.track_pos else 0.0
+        labels.append(f"{robot_name} | {solver_name} | {suite} episode {index} ({trial.kind}) | t {i * CONTROL_DT:.2f} s\n"
+                      f"speed asked {demand:.3g} x limit, tracking error {err:.1e} m, flips so far "
+                      f"{sum(j > FLIP_THRESHOLD for j in ep.jump[:i])}")
     return gif_bytes(render_frames(robot, qs[idx], targets, labels))

@@ -13,6 +13,7 @@ import json
 import math
 from pathlib import Path
 
+from ..task.suites import is_sim
 from . import plots
 from .fmt import time_text, to_float
 
@@ -25,6 +26,12 @@ FIGURE_TEXT = {
     "singularity.png": ("Singularity behaviour", "The largest joint step against manipulability: every frame "
                         "of the trajectory suite and every near-singular trial. Undamped methods spike at "
                         "low manipulability; damped ones stay bounded."),
+    "sim_singular.png": ("Through a singularity (simulation)", "The largest joint speed each solver asked for "
+                         "(left) and the arm moved at (right), as fractions of the velocity limit, against time in "
+                         "the first sim-singular episode of each arm, with the manipulability in grey. Undamped "
+                         "methods ask for far more than the limit near the singularity and are rate-limited."),
+    "sim_path.png": ("Path tracking (simulation)", "The position error along the first episode of each path "
+                     "shape, per solver, in closed loop; dashed: the tracking band that decides success."),
 }
 CSS = """
 body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; margin: 2em auto; max-width: 1200px;
@@ -85,6 +92,25 @@ COLUMNS = (  # header, summary.csv column(s), formatter
     ("raw |Δq| p95 [rad]", ("max_dq_raw_p95",), fmt_sci),
     ("limit violations", ("limit_violations",), fmt_plain),
 )
+SIM_COLUMNS = (  # the sim suites' tables
+    ("robot", ("robot",), str),
+    ("solver", ("solver",), str),
+    ("n", ("n",), fmt_plain),
+    ("success (95 % CI)", ("success_rate", "success_ci_low", "success_ci_high"), fmt_success),
+    ("periods (median)", ("steps_median",), fmt_plain),
+    ("tracking error max [m] (median)", ("track_err_max_median",), fmt_sci),
+    ("tracking error max [m] (p95)", ("track_err_max_p95",), fmt_sci),
+    ("tracking error RMS [m] (median)", ("track_err_rms_median",), fmt_sci),
+    ("speed asked / limit (median)", ("qd_demand_peak_median",), fmt_sci),
+    ("speed asked / limit (p95)", ("qd_demand_peak_p95",), fmt_sci),
+    ("speed moved / limit (median)", ("qd_peak_median",), fmt_sci),
+    ("velocity-limit hits (median)", ("vel_limit_hits_median",), fmt_plain),
+    ("flips (median)", ("flips_median",), fmt_plain),
+    ("flips (p95)", ("flips_p95",), fmt_plain),
+    ("jerk RMS [rad/s³] (median)", ("jerk_rms_median",), fmt_sci),
+    ("compute per period (median)", ("step_time_p50_s_median",), fmt_time),
+    ("compute per period p99 (median)", ("step_time_p99_s_median",), fmt_time),
+)
 
 
 def summary_tables(summary) -> str:
@@ -92,7 +118,7 @@ def summary_tables(summary) -> str:
     out = []
     for suite in plots.ordered_suites(summary["suite"]):
         g = summary[summary["suite"] == suite]
-        cols = [c for c in COLUMNS if all(k in g.columns for k in c[1])]
+        cols = [c for c in (SIM_COLUMNS if is_sim(str(suite)) else COLUMNS) if all(k in g.columns for k in c[1])]
         head = "".join(f'<th class="{"l" if i < 2 else ""}">{html.escape(h)}</th>' for i, (h, _, _) in enumerate(cols))
         rows = []
         for rec in g.to_dict("records"):
@@ -141,7 +167,11 @@ def page(run: plots.RunData, figures: plots.PlotOutput) -> str:
                          "</figcaption></figure>")
         elif name in figures.skipped:
             parts.append(f'<h3>{html.escape(head)}</h3><p class="note">not drawn: {html.escape(figures.skipped[name])}</p>')
-    gifs = sorted(n for n in figures.files if n.endswith(".gif"))
+    gifs = sorted(n for n in figures.files if n.endswith(".gif") and n.startswith("arm_"))
+    if "flip.gif" in figures.files:
+        parts.append('<h3>The worst flip</h3><figure><img alt="the sim episode with the most flips" '
+                     f'src="{data_uri(figures.files["flip.gif"], "image/gif")}"><figcaption>The sim episode with '
+                     "the most flips in the run, replayed with its seed, mode and solver.</figcaption></figure>")
     if gifs:
         parts.append("<h3>The arm</h3>")
         for name in gifs:

@@ -9,8 +9,13 @@ into DIR and writes the figures beside them:
   Wilson interval, one point per solver, one panel per robot and suite (from ``summary.csv``).
 - ``singularity.png``: the largest joint step against manipulability per solver, along the
   trajectory suite (``frames.csv``) and the near-singular suite (``trials.csv``).
+- ``sim_singular.png``: through each arm's first singular crossing (sim-singular episode 0), the
+  largest joint speed each solver asked for and the one the arm moved at, against time, as
+  fractions of the velocity limit (log y), with the manipulability along the way (from ``frames.csv``).
+- ``sim_path.png``: the tracking error along the first episode of each path shape (sim-path).
 - ``arm_<robot>.gif``: a MuJoCo rendering of one trajectory trial per robot, the target drawn
-  as a sphere (see :mod:`harness.animate`).
+  as a sphere (see :mod:`harness.reports.animate`).
+- ``flip.gif``: the sim episode with the most flips in the run, replayed and rendered.
 
 Plotting only reads the CSVs; it never writes to them. matplotlib runs on its Agg backend, so
 no display is needed.
@@ -387,8 +392,8 @@ def singularity_figure(run: RunData) -> Figure:
     expose its raw steps). Undamped methods show as points far up on the left; damped ones stay low.
     """
     rows = []
-    if run.frames is not None and not run.frames.empty:
-        f = run.frames[run.frames["frame"] > 0]  # frame 0's step is the jump from the start configuration
+    if run.frames is not None and not run.frames.empty and (run.frames["suite"] == "trajectory").any():
+        f = run.frames[(run.frames["suite"] == "trajectory") & (run.frames["frame"] > 0)]  # frame 0: the start's jump
         rows.append(("trajectory (every frame)", f, "manipulability", "dq_norm"))
     t = run.trials
     t = t[t["suite"] == "near-singular"].copy()
@@ -437,6 +442,114 @@ def singularity_figure(run: RunData) -> Figure:
 
 
 # ------------------------------------------------------------------------------------------------
+# simulation suites
+
+
+def _sim_frames(run: RunData, suite: str) -> pd.DataFrame:
+    f = run.frames
+    if f is None or f.empty or not (f["suite"] == suite).any():
+        raise RunError(f"no {suite} episodes in frames.csv of {str(run.dir)!r}; the figure needs the {suite} suite")
+    f = f[f["suite"] == suite].copy()
+    for c in ("t_s", "qd_demand", "qd", "manipulability", "pos_err"):
+        f[c] = pd.to_numeric(f[c], errors="coerce")
+    return f
+
+
+SIM_SPEED_FLOOR = 1e-3  # joint speeds below this fraction of the limit are drawn at it
+
+
+def sim_singular_figure(run: RunData) -> Figure:
+    """Joint speed asked for (left) and moved at (right) against time through the first singular
+    crossing of each robot, per solver, log y, with the velocity limit at 1 and the manipulability
+    (grey, right axis) along the episode."""
+    f = _sim_frames(run, "sim-singular")
+    f = f[f["trial"] == 0]
+    robots_ = [r for r in run.robots if r in set(f["robot"])]
+    colours = solver_colours(run.solvers)
+    fig, axes = _grid(len(robots_), 2, len(run.solvers), sharey="row")
+    used = []
+    kinds = _trial_kinds(run, "sim-singular")
+    for r, robot in enumerate(robots_):
+        g = f[f["robot"] == robot]
+        vals = np.concatenate([g["qd_demand"].to_numpy(float), g["qd"].to_numpy(float)])
+        for c, (col, what) in enumerate((("qd_demand", "asked for"), ("qd", "moved at"))):
+            ax = axes[r, c]
+            ax.set_title(f"{robot}, {kinds.get(robot, 'crossing')} crossing: speed {what}", fontsize=9)
+            ax.set_xlabel("time [s]")
+            if c == 0:
+                ax.set_ylabel("largest |q̇ⱼ| / q̇ⱼ,max")
+            ax.grid(True, which="major", alpha=0.3)
+            shown = vals[np.isfinite(vals) & (vals >= SIM_SPEED_FLOOR)]
+            _log_axis(ax, "y", np.append(shown, [1.0, SIM_SPEED_FLOOR]))
+            ax.axhline(1.0, color="k", lw=0.8, ls="--")
+            for solver, gs in g.groupby("solver", sort=True):
+                y = np.maximum(gs[col].to_numpy(float), SIM_SPEED_FLOOR)
+                ax.plot(gs["t_s"].to_numpy(float), y, color=colours[solver], lw=1.2, alpha=0.85)
+                if solver not in used:
+                    used.append(solver)
+            tw = ax.twinx()
+            m = g.groupby("t_s")["manipulability"].median()
+            tw.plot(m.index.to_numpy(float), m.to_numpy(float), color="0.55", lw=2.0, alpha=0.5)  # median over solvers
+            tw.set_yscale("log")
+            if c == 1:
+                tw.set_ylabel("manipulability (grey)", color="0.4")
+            else:
+                tw.tick_params(axis="y", labelright=False)
+    fig.suptitle("Through a singularity: joint speed asked for and moved at (dashed: the velocity limit)", fontsize=12)
+    extra = [plt.Line2D([], [], color="0.55", lw=2.0, alpha=0.5, label="manipulability (median over solvers)")]
+    _legend(fig, colours, sorted(used), extra)
+    return fig
+
+
+def _trial_kinds(run: RunData, suite: str) -> dict[str, str]:
+    """robot -> what episode 0 of ``suite`` is (the crossing's or shape's name), from the run's own trials."""
+    out = {}
+    for robot in run.robots:
+        try:
+            from ..reports.animate import run_robot
+            from ..task import suites as _suites
+
+            r = run_robot(run, robot)
+            out[robot] = _suites.trial(suite, r, 0, int(run.meta.arg("seed", 0))).kind
+        except Exception:  # noqa: BLE001 (a title without the name)
+            pass
+    return out
+
+
+def sim_path_figure(run: RunData) -> Figure:
+    """Tracking error against time along the first episode of each path shape, per solver, log y."""
+    f = _sim_frames(run, "sim-path")
+    trials = sorted(set(f["trial"]))[:4]
+    robots_ = [r for r in run.robots if r in set(f["robot"])]
+    colours = solver_colours(run.solvers)
+    fig, axes = _grid(len(robots_), len(trials), len(run.solvers), sharey="row")
+    used = []
+    from ..task.paths import PATH_SHAPES, TRACK_BAND
+
+    for r, robot in enumerate(robots_):
+        g = f[f["robot"] == robot]
+        for c, t in enumerate(trials):
+            ax = axes[r, c]
+            ax.set_title(f"{robot}, {PATH_SHAPES[int(t) % len(PATH_SHAPES)]} (episode {t})", fontsize=9)
+            ax.set_xlabel("time [s]")
+            if c == 0:
+                ax.set_ylabel("tracking error [m]")
+            ax.grid(True, which="major", alpha=0.3)
+            gt = g[g["trial"] == t]
+            _log_axis(ax, "y", np.append(gt["pos_err"].to_numpy(float), TRACK_BAND[0]))
+            ax.axhline(TRACK_BAND[0], color="k", lw=0.8, ls="--")
+            for solver, gs in gt.groupby("solver", sort=True):
+                ax.plot(gs["t_s"].to_numpy(float), np.maximum(gs["pos_err"].to_numpy(float), LOG_FLOOR),
+                        color=colours[solver], lw=1.2, alpha=0.85)
+                if solver not in used:
+                    used.append(solver)
+    fig.suptitle("Path tracking in closed loop: position error along each path (dashed: the tracking band)",
+                 fontsize=12)
+    _legend(fig, colours, sorted(used))
+    return fig
+
+
+# ------------------------------------------------------------------------------------------------
 # writing
 
 
@@ -444,6 +557,8 @@ FIGURES = {
     "convergence.png": convergence_figure,
     "speed_success.png": speed_success_figure,
     "singularity.png": singularity_figure,
+    "sim_singular.png": sim_singular_figure,
+    "sim_path.png": sim_path_figure,
 }
 
 
@@ -497,6 +612,10 @@ def render_run(run: RunData, *, animate: bool = True, reuse_gifs: bool = False) 
                 out.files[name] = anim.arm_gif(run, robot)
             except RunError as e:
                 out.skipped[name] = str(e)
+        try:
+            out.files["flip.gif"] = anim.flip_gif(run)
+        except RunError as e:
+            out.skipped["flip.gif"] = str(e)
     return out
 
 
