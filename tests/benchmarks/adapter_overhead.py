@@ -9,8 +9,9 @@ targets, starts and seeds. Per peer, on each trial:
 
 - A: the adapter's ``call`` from :meth:`solvers.base.Solver.prepare`, timed as the harness times a
   solve (:func:`harness.run.timing.timed`: gc off, a deadline handed to the call);
-- B: the library called directly as its user writes it (the functions ``direct_*`` below), on
-  the same target and start, built from the same library objects, timed by the same function.
+- B: the library called directly as its user writes it (:mod:`harness.run.direct`, which
+  ``ikbench bench`` times too), on the same target and start, built from the same library objects,
+  timed by the same function.
 
 A and B alternate (A B in one round, B A in the next, over ``--rounds`` rounds), so that both see
 the same machine state: on a shared machine only such side-by-side ratios mean anything, never a
@@ -27,7 +28,6 @@ default), B the compiled kernel ``solve_single`` on preallocated arrays.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import time
@@ -39,178 +39,13 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspa
 
 import robots  # noqa: E402
 import solvers  # noqa: E402
+from harness.run.direct import DIRECT  # noqa: E402
 from harness.run.timing import timed  # noqa: E402
 from harness.task import suites  # noqa: E402
 
 TOL_POS, TOL_ROT = 1e-4, 1e-3
 BUDGET_NS = 10**10  # the deadline handed to each timed call: far enough never to stop a solve
 MAX_RATIO, MAX_DIFF_US = 1.10, 5.0
-
-
-# --- the direct calls: what a user of each library writes ------------------------------------
-# Each takes (adapter, kin, target, q0, seed, max_iters) and returns (call(deadline), q of its answer
-# in the robot's joint order). They use the adapter's cached library objects: built once per
-# robot, as a user would, and the same ones, so that both sides solve the same problem.
-
-
-def direct_pybullet(adapter, kin, target, q0, seed, max_iters):
-    body = adapter.model_for(kin)
-    p = body.p
-    b, ee, c, joints = body.body, body.ee, body.client, body.joints
-    w, x, y, z = target.quat
-    pos, orn = target.p.tolist(), [float(x), float(y), float(z), float(w)]
-    start = np.asarray(q0, dtype=float).tolist()
-    damping = [adapter.joint_damping] * kin.dof
-    threshold = adapter.residual_threshold
-
-    def call(deadline_ns=None):
-        for j, v in zip(joints, start):
-            p.resetJointState(b, j, v, physicsClientId=c)
-        return p.calculateInverseKinematics(b, ee, pos, orn, maxNumIterations=max_iters,
-                                            residualThreshold=threshold, jointDamping=damping,
-                                            solver=p.IK_DLS, physicsClientId=c)
-
-    return call, lambda out: np.asarray(out, dtype=float)[body.order]
-
-
-def direct_rtb(adapter, kin, target, q0, seed, max_iters):
-    from solvers.peers.rtb_ik import srand_seed
-
-    m = adapter.model_for(kin)
-    ets, srand = m.ets, m.srand
-    Tep = np.eye(4)
-    Tep[:3, :3], Tep[:3, 3] = target.R, target.p
-    Tep.setflags(write=False)
-    q = np.array(np.clip(q0, m.lo, m.hi)[m.perm])
-    tol = 0.5 * min(TOL_POS, TOL_ROT) ** 2
-    s = srand_seed(seed)
-    ilimit = min(adapter.ilimit, max_iters)
-
-    def call(deadline_ns=None):
-        srand(s)  # ik_LM takes no seed: its restarts draw from C's rand()
-        return ets.ik_LM(Tep, q0=q, ilimit=ilimit, slimit=100, tol=tol)
-
-    def answer(sol):
-        out = np.empty(kin.dof)
-        out[m.perm] = sol.q if sol.success else q
-        return out
-
-    return call, answer
-
-
-def direct_ikpy(adapter, kin, target, q0, seed, max_iters):
-    c = adapter.model_for(kin)
-    full = np.zeros(c.n_links)
-    full[c.active] = np.clip(q0, kin.joint_limits[:, 0], kin.joint_limits[:, 1])[c.inverse]
-    frame = np.eye(4)
-    frame[:3, :3], frame[:3, 3] = target.R, target.p
-    chain = c.chain
-    half = 2.0 * math.sqrt(2.0)
-
-    def stop_at_tolerance(intermediate_result):  # a user's callback: stop scipy once the pose is good enough
-        r = intermediate_result.fun
-        if (math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]) <= TOL_POS
-                and 2.0 * math.asin(min(1.0, float(np.linalg.norm(r[3:])) / half)) <= TOL_ROT):
-            raise StopIteration
-
-    def call(deadline_ns=None):
-        return chain.inverse_kinematics_frame(frame, initial_position=full, orientation_mode="all",
-                                              optimizer="least_squares", optimizer_budget=max_iters,
-                                              optimizer_kwargs={"callback": stop_at_tolerance})
-
-    return call, lambda out: np.asarray(out, dtype=float)[c.active][c.order]
-
-
-def _qp_loop(pose, step, integrate, target, max_iters, failures):
-    """A user's differential-IK loop: measure the pose, stop within tolerance, else step and integrate;
-    a failed QP (one of the library's ``failures``) ends it. The error is the adapter's own measure
-    (solvers.loop.error_twist, numpy norms), so that both sides stop at the same iteration."""
-    from solvers.loop import error_twist
-
-    e = np.zeros(6)
-    pt, Rt = target.p, target.R
-    for it in range(max_iters + 1):
-        p, R = pose()
-        error_twist(pt, Rt, p, R, e)
-        if math.sqrt(float(e[:3] @ e[:3])) <= TOL_POS and math.sqrt(float(e[3:] @ e[3:])) <= TOL_ROT:
-            return
-        if it == max_iters:
-            return
-        try:
-            v = step()
-        except failures:
-            return
-        integrate(v)
-
-
-def direct_mink(adapter, kin, target, q0, seed, max_iters):
-    m = adapter.model_for(kin)
-    mink = m.mink
-    conf = mink.Configuration(kin.robot.model)
-    task = mink.FrameTask(m.ee, "site", position_cost=1.0, orientation_cost=1.0, gain=1.0, lm_damping=0.0)
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = target.R, target.p
-    goal = mink.SE3.from_matrix(T)
-    tasks, limits = [task], [mink.ConfigurationLimit(kin.robot.model)]
-    q = np.clip(q0, kin.joint_limits[:, 0], kin.joint_limits[:, 1])
-    data, site, damping = conf.data, m.site, adapter.damping
-
-    def call(deadline_ns=None):
-        conf.update(q)
-        task.set_target(goal)
-        _qp_loop(lambda: (data.site_xpos[site], data.site_xmat[site].reshape(3, 3)),
-                 lambda: mink.solve_ik(conf, tasks, 1.0, "daqp", damping=damping, limits=limits),
-                 lambda v: conf.integrate_inplace(v, 1.0), target, max_iters, m.failures)
-        return data.qpos.copy()
-
-    return call, lambda out: out[m.qsel]
-
-
-def direct_pink(adapter, kin, target, q0, seed, max_iters):
-    m = adapter.model_for(kin)
-    pink, pin = m.pink, m.pin
-    conf = pink.Configuration(m.model, m.model.createData(), m.q)
-    task = pink.FrameTask(m.frame, position_cost=1.0, orientation_cost=1.0, lm_damping=0.0, gain=1.0)
-    goal = pin.SE3(np.array(target.R), np.array(target.p))
-    tasks, limits = [task], [m.limit]
-    q = m.q.copy()
-    q[m.qsel] = np.clip(q0, kin.joint_limits[:, 0], kin.joint_limits[:, 1])
-    frame, damping = m.frame, adapter.damping
-
-    def pose():
-        T = conf.get_transform_frame_to_world(frame)
-        return T.translation, T.rotation
-
-    def call(deadline_ns=None):
-        conf.update(q)
-        task.set_target(goal)
-        _qp_loop(pose, lambda: pink.solve_ik(conf, tasks, 1.0, "daqp", damping=damping, limits=limits),
-                 lambda v: conf.integrate_inplace(v, 1.0), target, max_iters, m.failures)
-        return np.array(conf.q)
-
-    return call, lambda out: out[m.qsel]
-
-
-def direct_lmfast(adapter, kin, target, q0, seed, max_iters):
-    from solvers.fast import _seed63, packed_for
-
-    pk = packed_for(kin)
-    K = adapter._K
-    cfg = adapter._cfg(TOL_POS, TOL_ROT, max_iters, None)
-    start = np.array(q0, dtype=float)
-    q, info, hist = np.empty(pk.dof), np.empty(K.NINFO), np.empty((0, 3))
-    s = _seed63(seed)
-    pt, Rt = target.p, target.R
-
-    def call(deadline_ns=None):
-        K.solve_single(pk.MF, pk.MI, pt, Rt, start, cfg, s, q, info, hist)
-        return q
-
-    return call, lambda out: out.copy()
-
-
-DIRECT = {"pybullet": direct_pybullet, "rtb-lm": direct_rtb, "ikpy": direct_ikpy, "mink": direct_mink,
-          "pink": direct_pink, "lm-fast": direct_lmfast}
 
 
 # --- measurement ----------------------------------------------------------------------------------
@@ -234,7 +69,7 @@ def measure(peer: str, robot, trials, rounds: int, max_iters: int, boot: int, rn
     for t in trials:
         call, finish = adapter.prepare(kin, t.target, t.q0, TOL_POS, TOL_ROT, max_iters, seed=t.seed,
                                        record=False)
-        direct, answer = DIRECT[peer](adapter, kin, t.target, t.q0, t.seed, max_iters)
+        direct, answer = DIRECT[peer](adapter, kin, t.target, t.q0, t.seed, max_iters, TOL_POS, TOL_ROT)
         res = finish(call(None))  # both once untimed: first-call costs, and the check that they agree
         same += bool(np.array_equal(res.q, answer(direct(None))))
         pairs.append((call, direct))
