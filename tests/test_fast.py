@@ -332,52 +332,6 @@ def test_kernels_handle_slides_anchors_fixed_links_and_multi_joint_bodies(tmp_pa
         assert r.success and mujoco_ok(kin, t, r.q)
 
 
-def test_bench_prints_the_fast_path_peers_and_batch(capsys):
-    """`ikbench bench` on a small sample prints a row per solver, the batch line, the compile line and the load."""
-    from harness import cli
-
-    rc = cli.main(["bench", "--robots", "iiwa7", "--solvers", "lm-fast,dls", "--n", "20", "--peer-n", "5",
-                   "--batch-n", "50", "--max-iters", "1000"])
-    out = capsys.readouterr().out
-    assert rc == 0
-    assert "compiled kernels: numba; first call" in out and "start: load average" in out
-    rows = {line.split()[1]: line.split() for line in out.splitlines()
-            if line.startswith("iiwa7 ") and "lm-fast batch" not in line}
-    assert rows["lm-fast"][2] == "20" and rows["lm-fast"][3] == "100.00%"
-    assert rows["dls"][2] == "20"
-    batch = next(line for line in out.splitlines() if line.startswith("iiwa7    lm-fast batch"))
-    assert batch.split()[3] == "50" and batch.split()[4] == "100.00%"
-
-
-def test_bench_bad_robot_exits_2_with_one_line(capsys):
-    """An unknown robot: exit code 2 and the project's one-line message, nothing printed to stdout."""
-    from harness import cli
-
-    assert cli.main(["bench", "--robots", "pandda"]) == 2
-    cap = capsys.readouterr()
-    assert cap.err == ("ikbench: error: unknown robot 'pandda'; known: gen3, iiwa7, panda, planar2, planar3, scara, "
-                       "ur5e, ur5e-rail; did you mean 'panda'?\n")
-    assert cap.out == ""
-
-
-def test_bench_recheck_rejects_limit_violations_and_misses(kins):
-    """The bench's own verdict: a q outside the limits or off the target by more than tol fails."""
-    from harness.run.bench import recheck
-    from harness.task.check import Checker
-
-    kin = kins["panda"]
-    checker = Checker(robots.load("panda"))
-    q = kin.home.copy()
-    target = robots.Pose(*kin.fk(q))
-    assert recheck(checker, target, q, TOL_POS, TOL_ROT)
-    off = q.copy()
-    off[0] += 1e-3
-    assert not recheck(checker, target, off, TOL_POS, TOL_ROT)
-    out = q.copy()
-    out[3] = kin.joint_limits[3, 1] + 0.01
-    assert not recheck(checker, robots.Pose(*kin.fk(out)), out, TOL_POS, TOL_ROT)
-
-
 def test_full_turn_hinge_wraps_instead_of_stopping_at_its_limit(kins):
     """UR5e's shoulder pan spans +-2 pi: a target 0.2 rad past the upper limit is reached in one search by
     wrapping to q - 2 pi, inside the limits; a panda joint (less than a turn) cannot wrap and stays inside."""

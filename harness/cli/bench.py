@@ -11,7 +11,8 @@ from .args import names, nonneg_int, pos_float, pos_int, solver_tokens
 def add_subcommand(sub) -> None:
     """Register ``ikbench bench``."""
     d = bench.DEFAULTS
-    p = sub.add_parser("bench", help="the fast path against every installed peer, same targets, one process",
+    p = sub.add_parser("bench", help="the fast path and the closed forms against every installed peer, same "
+                                     "targets, one process",
                        description=bench.__doc__.split("\n\n")[0])
     p.add_argument("--robots", type=names, metavar="R,..",
                    help="robots: built-in names (default: panda,ur5e,iiwa7) or model files with an optional :ee "
@@ -19,11 +20,19 @@ def add_subcommand(sub) -> None:
     p.add_argument("--package-path", type=names, action="append", metavar="DIR",
                    help="where a URDF's package:// meshes are found (repeatable or comma-separated)")
     p.add_argument("--solvers", type=solver_tokens, metavar="S,..",
-                   help=f"solvers or groups (default: {bench.FAST} and every installed peer)")
-    p.add_argument("--n", type=pos_int, metavar="N", help=f"timed single solves per own solver (default {d['n']})")
-    p.add_argument("--peer-n", type=pos_int, metavar="N", help=f"timed solves per peer (default {d['peer_n']})")
+                   help=f"solvers or groups (default: {bench.FAST}, {bench.ANALYTIC} and every installed peer; "
+                        f"{bench.FAST} is always added)")
+    p.add_argument("--n", type=pos_int, metavar="N",
+                   help=f"targets per robot: timed single solves of each own solver and its kernel, and of the "
+                        f"direct calls of {' and '.join(bench.REF_PEERS)} (default {d['n']})")
+    p.add_argument("--peer-n", type=pos_int, metavar="N",
+                   help=f"timed solves of each peer's adapter, and of the other peers' direct calls "
+                        f"(default {d['peer_n']})")
     p.add_argument("--batch-n", type=nonneg_int, metavar="N",
                    help=f"targets in the timed batch, 0 to skip (default {d['batch_n']})")
+    p.add_argument("--batch-calls", type=pos_int, metavar="K",
+                   help=f"timed solve_batch calls per thread count, at least {bench.MIN_BATCH_CALLS} "
+                        f"(default {d['batch_calls']})")
     p.add_argument("--seed", type=nonneg_int, metavar="S", help="suite seed (default 0)")
     p.add_argument("--tol-pos", type=pos_float, metavar="M", help=f"[m] (default {d['tol_pos']:g})")
     p.add_argument("--tol-rot", type=pos_float, metavar="RAD", help=f"[rad] (default {d['tol_rot']:g})")
@@ -31,7 +40,8 @@ def add_subcommand(sub) -> None:
                    help=f"iteration budget per solve, restarts included (default {d['max_iters']})")
     p.add_argument("--timeout", type=pos_float, metavar="S", help=f"per solve [s] (default {d['timeout']:g})")
     p.add_argument("--peer-budget", type=pos_float, metavar="S",
-                   help=f"total time per peer and robot [s] (default {d['peer_budget']:g})")
+                   help=f"total time per peer line and robot [s] (default {d['peer_budget']:g})")
+    p.add_argument("--csv", metavar="FILE", help="also write every line as CSV to FILE (written atomically)")
     p.set_defaults(func=cmd_bench)
 
 
@@ -43,7 +53,7 @@ def cmd_bench(args) -> int:
         solver_names = [s for s in solver_names if s.cls().available()[0]]
         if bench.FAST not in [s.label for s in solver_names]:
             solver_names.insert(0, SolverSpec(bench.FAST, bench.FAST))  # the ratios are the fast path's
-    bench.run(robot_names, solver_names, n=args.n, peer_n=args.peer_n, batch_n=args.batch_n, seed=args.seed,
-              tol_pos=args.tol_pos, tol_rot=args.tol_rot, max_iters=args.max_iters, timeout=args.timeout,
-              peer_budget=args.peer_budget)
+    bench.run(robot_names, solver_names, n=args.n, peer_n=args.peer_n, batch_n=args.batch_n,
+              batch_calls=args.batch_calls, seed=args.seed, tol_pos=args.tol_pos, tol_rot=args.tol_rot,
+              max_iters=args.max_iters, timeout=args.timeout, peer_budget=args.peer_budget, csv=args.csv)
     return 0

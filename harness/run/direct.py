@@ -1,5 +1,6 @@
 """The peer libraries called directly, as their users write the call: the reference the adapters
-are measured against.
+are measured against; and the project's own compiled kernels on preallocated arrays, the floor
+under their ``solve``.
 
 Each ``direct_*`` function takes (adapter, kin, target, q0, seed, max_iters, tol_pos, tol_rot) and
 returns ``(call, answer)``: ``call(deadline_ns=None)`` is the library call alone, on arguments
@@ -193,16 +194,44 @@ def direct_lmfast(adapter, kin, target, q0, seed, max_iters, tol_pos=1e-4, tol_r
     return call, lambda out: out.copy()
 
 
+def direct_analytic(adapter, kin, target, q0, seed, max_iters, tol_pos=1e-4, tol_rot=1e-3):
+    """The closed forms' compiled kernel ``solve_arm`` on preallocated arrays (what ``analytic``'s ``solve``
+    wraps); its answer is every solution it kept, (k, dof), nearest to q0 first."""
+    from solvers.analytic import arm_of
+
+    arm, why = arm_of(kin)
+    if arm is None:
+        raise ValueError(why)
+    from solvers import _analytickernel as ak
+
+    K, cfg = adapter._K, adapter._cfg(arm)
+    G, pt, Rt = arm.G, target.p, target.R
+    start = np.array(q0, dtype=float)  # the kernel clips it into the limits in place: the same start after
+    out = np.empty((8 * max(1, int(cfg[ak.C_SAMPLES])), arm.dof))
+    info = np.empty((3, 3))
+
+    def call(deadline_ns=None):
+        return K.solve_arm(G, pt, Rt, start, cfg, out, info)
+
+    return call, lambda m: out[:max(0, m)].copy()
+
+
 DIRECT = {"pybullet": direct_pybullet, "rtb-lm": direct_rtb, "ikpy": direct_ikpy, "mink": direct_mink,
-          "pink": direct_pink, "lm-fast": direct_lmfast}
+          "pink": direct_pink, "lm-fast": direct_lmfast, "analytic": direct_analytic}
 """The direct call of each solver that has one, by registered name."""
 
 
-def direct_for(solver):
-    """(the ``direct_*`` function of ``solver``, "") or (None, why there is none)."""
+def direct_for(solver, kin):
+    """(the ``direct_*`` function of ``solver`` on ``kin``'s robot, "") or (None, why there is none)."""
     fn = DIRECT.get(solver.name)
     if fn is None:
         return None, f"no direct call of {solver.name}"
+    if solver.name == "analytic":
+        from solvers.analytic import arm_of
+
+        arm, why = arm_of(kin)
+        if arm is None:
+            return None, why
     if solver.name == "pybullet" and solver.calls != 1:
         return None, "the direct call is one calculateInverseKinematics; the adapter makes up to calls=" \
                      f"{solver.calls}"
