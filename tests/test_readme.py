@@ -243,6 +243,14 @@ def check_variants(p, out):
     assert {r["solver"] for r in rows(out / "trials.csv")} == {"dls(damping=0.02)", "dls(damping=0.2)", "lm-fast"}
 
 
+def check_bench(p, out):
+    text = p.stdout.split("\nend: ")[0]
+    for label in ("lm-fast", "lm-fast kernel", "analytic", "analytic kernel"):
+        assert any(line.startswith("ur5e") and line[9:29].strip() == label for line in text.splitlines()), label
+    assert "ur5e       threads 1" in text and "goals (" in p.stdout
+    assert out.with_suffix(".csv").read_text().startswith("robot,line,kind,n,")
+
+
 # Each command the README's ```sh blocks show (the part after `pip install ... &&` too), how it is
 # run here, and what is checked. "{out}" is a fresh directory; "<stamp>" a small finished run.
 COVERED = {
@@ -262,6 +270,10 @@ COVERED = {
     "ikbench run --solvers 'dls(damping=0.02),dls(damping=0.2),lm-fast' --robots panda --quick":
         (("--suites", "reachable", "--protocol", "single", "--workers", "1", "--no-progress", "--out", "{out}"),
          check_variants, False),
+    # The goal figures' bench on one arm and a few targets (the peers skipped where not installed)
+    "ikbench bench --solvers lm-fast,analytic,rtb-lm,pybullet --csv bench.csv":
+        (("--robots", "ur5e", "--n", "10", "--peer-n", "3", "--batch-n", "10", "--max-iters", "500",
+          "--csv", "{out}.csv"), check_bench, False),
     PLUGIN_COMMAND: None,  # test_readme_plugin_command_benchmarks_the_example_solver
     "pytest": None,  # test_readme_pip_installs_are_what_ci_installs_and_runs
 }
