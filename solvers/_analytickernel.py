@@ -23,6 +23,15 @@ The subproblems (after Paden and Kahan, in the form of Elias and Wen's IK-Geo):
 * ``_sp2``: theta1, theta2 with rot(k1, theta1) p1 = rot(k2, theta2) p2 (up to 2);
 * ``_sp3``: theta with |rot(k, theta) p1 - p2| = d (up to 2);
 * ``_sp4``: theta with h . rot(k, theta) p = d (up to 2).
+
+Branch labels: each arm's solutions come from three two-way choices, and a raw buffer with one
+column more than the arm's joints gets each solution's choices there as the integer
+4 shoulder + 2 elbow + wrist (0..7), each bit 0 for the first root of its subproblem and 1 for the
+second (``_sp4``'s phi + acos before phi - acos, ``_sp2``'s + before - along k1 x k2). A root changes
+sides only where the two roots meet, at a singularity of that choice, so a label names the same
+branch of the solution set at every target. The choices: UR shoulder q1, elbow q3, wrist q5; Panda
+shoulder (q1, q2, q3), elbow q4, wrist (q5, q6); iiwa shoulder (q1, q2, q3), elbow q4, wrist (q5,
+q6, q7). A free joint (a continuum of solutions) takes the first root.
 """
 
 from __future__ import annotations
@@ -522,6 +531,8 @@ def ur_raw(G, pt, Rt, q0, raw, start):
                 raw[r, 3] = s4 * (th - q2 - s3 * q3)
                 raw[r, 4] = q5
                 raw[r, 5] = q6
+                if raw.shape[1] > 6:
+                    raw[r, 6] = 4 * i1 + 2 * i3 + i5
                 cnt += 1
     return cnt, flags
 
@@ -596,6 +607,8 @@ def panda_raw(G, pt, Rt, q7, q0, raw, start):
                 raw[r, 4] = q5
                 raw[r, 5] = q6
                 raw[r, 6] = q7
+                if raw.shape[1] > 7:
+                    raw[r, 7] = 4 * ie + 2 * i4 + i56
                 cnt += 1
     return cnt, flags
 
@@ -731,11 +744,29 @@ def iiwa_raw(G, pt, Rt, psi, q0, raw, start):
                 raw[r, 4] = c1 if iw == 0 else d1
                 raw[r, 5] = c2 if iw == 0 else d2
                 raw[r, 6] = c3 if iw == 0 else d3
+                if raw.shape[1] > 7:
+                    raw[r, 7] = 4 * ie + 2 * i4 + iw
                 cnt += 1
     return cnt, flags
 
 
-# --- the entry point ----------------------------------------------------------------------------
+# --- the entry points ---------------------------------------------------------------------------
+
+@jit
+def raw_solutions(G, pt, Rt, q0, kind, value, raw):
+    """Every solution of the pose (pt, Rt) for the arm ``kind`` at the redundancy parameter ``value``
+    (the Panda's q7, the iiwa's arm angle; ignored for the UR) into raw (8, dof + 1), before the
+    limits and as the subproblems give them (angles not wrapped, duplicates kept), each with its
+    branch label in the last column (see the module). A free joint takes q0's value. Returns the
+    count."""
+    if kind == ARM_UR:
+        n, _ = ur_raw(G, pt, Rt, q0, raw, 0)
+    elif kind == ARM_PANDA:
+        n, _ = panda_raw(G, pt, Rt, value, q0, raw, 0)
+    else:
+        n, _ = iiwa_raw(G, pt, Rt, value, q0, raw, 0)
+    return n
+
 
 @jit
 def limits(G):
