@@ -225,7 +225,7 @@ def test_summary_columns_are_those_of_design_md():
         "robot", "solver", "suite", "n", "success_rate", "success_ci_low", "success_ci_high", "pose_ok_rate",
         "iters_median", "searches_median", "time_median_s", "time_p95_s", "time_fail_median_s", "time_norm_median",
         "pos_err_median", "pos_err_p95", "pos_err_p99", "pos_err_excess_median", "rot_err_median", "rot_err_p95",
-        "rot_err_p99", "max_dq_norm_p95", "max_dq_raw_p95", "limit_violations")
+        "rot_err_p99", "max_dq_norm_p95", "max_dq_raw_p95", "limit_violations", "branches")
 
 
 def test_empty_cells_read_as_missing_values(tmp_path):

@@ -155,7 +155,7 @@ def test_an_empty_measured_value_fails(tmp_path, capsys):
     ('[[rule]]\nsolver = "dls"\n', "rule 1 of {rules}: no metric to check; give one of n, success_rate, "
      "success_ci_low, success_ci_high, pose_ok_rate, iters_median, searches_median, time_median_s, time_p95_s, "
      "time_fail_median_s, time_norm_median, pos_err_median, pos_err_p95, pos_err_p99, pos_err_excess_median, "
-     "rot_err_median, rot_err_p95, rot_err_p99, max_dq_norm_p95, max_dq_raw_p95, limit_violations, "
+     "rot_err_median, rot_err_p95, rot_err_p99, max_dq_norm_p95, max_dq_raw_p95, limit_violations, branches, "
      "time_floor_norm, time_ratio"),
     ('baseline = "baselines/none"\n[[rule]]\ntime_norm_median = "<= baseline"\n',
      "baseline (rule 1 of {rules}): not a run directory: {dir}/baselines/none does not exist"),

@@ -60,7 +60,7 @@ def test_run_writes_the_files_with_exactly_the_design_columns(basic):
     assert tuple(_read(out / "trials.csv")[0]) == (
         "robot", "solver", "suite", "trial", "seed", "success", "pose_ok", "status", "iterations", "searches",
         "pos_err", "rot_err", "pos_err_excess", "time_s", "time_per_iter_s", "time_norm", "max_dq_norm", "max_dq_raw",
-        "min_manipulability", "limit_violation", "error")
+        "min_manipulability", "limit_violation", "branch", "seed_gap", "error")
     assert tuple(_read(out / "summary.csv")[0]) == rundir.SUMMARY_COLUMNS
     assert tuple(_read(out / "histories.csv")[0]) == rundir.HISTORY_COLUMNS
     assert tuple(_read(out / "frames.csv")[0]) == rundir.FRAME_COLUMNS

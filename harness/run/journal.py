@@ -17,9 +17,9 @@ FLUSH_EVERY = 0.5  # [s] journal flush period
 NTRIAL = len(TRIAL_COLUMNS)
 JOURNAL_TRIAL_CELLS = NTRIAL + 2  # a journal trial line: the trials.csv row, then its history and frame row counts
 ROW_STATUSES = ("converged", "max_iters", "singular", "unreachable", "error", "timeout")
-_INT_CELLS = ("iterations",)
+_INT_CELLS = ("iterations", "branch")
 _FLOAT_CELLS = ("pos_err", "rot_err", "time_s", "time_per_iter_s", "time_norm", "max_dq_norm",
-                "min_manipulability", "limit_violation")
+                "min_manipulability", "limit_violation", "seed_gap")
 
 
 class Done:
@@ -91,7 +91,7 @@ def _step_rows(rows_ok, key: tuple[str, str, str], ncols: int, limit: int) -> tu
             why.append(f"trial {row[3]!r} or step {row[4]!r} out of range")
             continue
         try:
-            [float(v) for v in row[5:]]
+            [float(v) for v in row[5:] if v != ""]  # an empty cell: no value (a frame without a branch)
         except ValueError:
             why.append(f"trial {t}: a value is not a number")
             continue

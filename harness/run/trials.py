@@ -17,6 +17,7 @@ import numpy as np
 
 from ..rundir.schema import TRIAL_COLUMNS
 from ..task import suites
+from ..task.branches import BranchOracle
 from ..task.check import Checker
 from .config import FRAME_TRIALS, RunConfig
 from .plan import Combo
@@ -25,7 +26,8 @@ from .timing import no_tick, one_line, timed
 
 
 class Context:
-    """A worker's objects for one robot x solver: the robot, the solver and its kinematics, the checker.
+    """A worker's objects for one robot x solver: the robot, the solver and its kinematics, the checker
+    and the closed-form ground truth (:class:`~harness.task.branches.BranchOracle`).
 
     Args:
         robot: the robot's :class:`~harness.run.specs.RobotRef`.
@@ -36,6 +38,7 @@ class Context:
         self.robot = robot.load()
         self.kin = self.robot.kinematics()  # the solver's
         self.checker = Checker(self.robot)  # the harness's own, for the FK re-check
+        self.branches = BranchOracle(self.robot, self.checker.kin)
         self.error = ""
         self.solver = None
         self.tick = no_tick  # called before every solve: a watchdog's hard time limit counts from it
@@ -97,6 +100,15 @@ def _note(res, chk, success: bool, pose_ok: bool) -> str:
     return ""
 
 
+def _ground_truth(ctx: Context, trial, chk, success: bool) -> dict:
+    """branch and seed_gap of a successful answer on an arm with a closed form (else empty), measured
+    after the timed calls."""
+    if not (success and ctx.branches.applies):
+        return {}
+    b = ctx.branches.label(chk.q)
+    return {"branch": b, "seed_gap": ctx.branches.nearest_gap(trial.target, chk.q, trial.q0, b)}
+
+
 def point_row(ctx: Context, combo: Combo, trial, found, cfg: RunConfig, floor_s: float) -> list:
     """The trials.csv row of a one-target trial's searches (``protocol.Searched``)."""
     if found.res is None:
@@ -114,7 +126,7 @@ def point_row(ctx: Context, combo: Combo, trial, found, cfg: RunConfig, floor_s:
                      pos_err_excess=_excess(ctx, combo, trial.target, chk.pos_err), max_dq_norm=max_dq,
                      max_dq_raw=found.max_dq_raw, min_manipulability=ctx.searcher(cfg).min_manipulability(found),
                      limit_violation=chk.limit_violation, error=_note(res, chk, success, pose_ok),
-                     **_times(found.elapsed, found.iterations, floor_s))
+                     **_ground_truth(ctx, trial, chk, success), **_times(found.elapsed, found.iterations, floor_s))
 
 
 def run_point_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: float):
@@ -202,7 +214,9 @@ def run_trajectory_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floo
     that did not. pos_err, rot_err and limit_violation: the largest over the frames; iterations
     and time: summed; max_dq_norm: the largest joint step |q_k - q_(k-1)| between consecutive
     frames (k >= 1); max_dq_raw: the largest step any frame's solve asked for;
-    min_manipulability: the smallest over the frames' iterates.
+    min_manipulability: the smallest over the frames' iterates. branch and seed_gap stay empty: each
+    frame's branch (on an arm with a closed form, for a frame that passes) goes to frames.csv, and
+    :func:`~harness.task.branches.count_flips` of them counts the path's configuration flips.
     """
     s = ctx.searcher(cfg)
     q = np.array(trial.q0, dtype=float)
@@ -214,6 +228,7 @@ def run_trajectory_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floo
     step_max = 0.0
     raw_max = None
     frows = []
+    labels = []  # each frame's branch (None: no closed form, or the frame failed)
     for k, target in enumerate(trial.targets):
         found = s.run(target, q, trial.seed, warm=True)
         total += found.elapsed
@@ -236,9 +251,10 @@ def run_trajectory_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floo
         rot_max = max(rot_max, chk.rot_err)
         viol_max = max(viol_max, chk.limit_violation)
         manip_min = min(manip_min, s.min_manipulability(found))
+        labels.append(ctx.branches.label(chk.q) if success and ctx.branches.applies else None)
         if trial.index < FRAME_TRIALS:
             frows.append([combo.robot, combo.solver, combo.suite, trial.index, k, chk.pos_err, chk.rot_err, dq,
-                          chk.manipulability])
+                          chk.manipulability, labels[-1]])
         q = chk.q.copy()
     row = trial_row(combo, trial, success=ok, pose_ok=pose_all, status=status, iterations=iters,
                     searches=len(trial.targets), pos_err=pos_max, rot_err=rot_max, max_dq_norm=step_max,

@@ -9,14 +9,14 @@ from __future__ import annotations
 KEY_COLUMNS = ("robot", "solver", "suite")
 TRIAL_COLUMNS = ("robot", "solver", "suite", "trial", "seed", "success", "pose_ok", "status", "iterations",
                  "searches", "pos_err", "rot_err", "pos_err_excess", "time_s", "time_per_iter_s", "time_norm",
-                 "max_dq_norm", "max_dq_raw", "min_manipulability", "limit_violation", "error")
+                 "max_dq_norm", "max_dq_raw", "min_manipulability", "limit_violation", "branch", "seed_gap", "error")
 SUMMARY_COLUMNS = ("robot", "solver", "suite", "n", "success_rate", "success_ci_low", "success_ci_high",
                    "pose_ok_rate", "iters_median", "searches_median", "time_median_s", "time_p95_s",
                    "time_fail_median_s", "time_norm_median", "pos_err_median", "pos_err_p95", "pos_err_p99",
                    "pos_err_excess_median", "rot_err_median", "rot_err_p95", "rot_err_p99", "max_dq_norm_p95",
-                   "max_dq_raw_p95", "limit_violations")
+                   "max_dq_raw_p95", "limit_violations", "branches")
 HISTORY_COLUMNS = ("robot", "solver", "suite", "trial", "iter", "pos_err", "rot_err", "dq_norm")
-FRAME_COLUMNS = ("robot", "solver", "suite", "trial", "frame", "pos_err", "rot_err", "dq_norm", "manipulability")
+FRAME_COLUMNS = ("robot", "solver", "suite", "trial", "frame", "pos_err", "rot_err", "dq_norm", "manipulability", "branch")
 TIME_COLUMNS = ("time_s", "time_per_iter_s", "time_norm")  # trials.csv columns that vary between reruns
 SUMMARY_TIME_COLUMNS = ("time_median_s", "time_p95_s", "time_fail_median_s", "time_norm_median")
 NUMERIC_SUMMARY_COLUMNS = tuple(c for c in SUMMARY_COLUMNS if c not in KEY_COLUMNS)

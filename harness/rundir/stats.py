@@ -83,7 +83,8 @@ def summarize(rows: list[dict]) -> dict:
     the pose within tolerance and q inside the limits); pose_ok_rate the same for the pose alone;
     the medians and percentiles are over the trials that have the value; time_fail_median_s is
     the median time of the trials that did not succeed; limit_violations counts trials with
-    limit_violation > LIMIT_TOL.
+    limit_violation > LIMIT_TOL; branches the distinct values of branch (empty when no trial has one:
+    no closed form, the trajectory suite, or no success).
     """
     if not rows:
         raise ValueError("summarize needs at least one trial")
@@ -109,4 +110,5 @@ def summarize(rows: list[dict]) -> dict:
         "max_dq_norm_p95": _p95(_floats(rows, "max_dq_norm")),
         "max_dq_raw_p95": _p95(_floats(rows, "max_dq_raw")),
         "limit_violations": int(np.sum(lv > LIMIT_TOL)),
+        "branches": len({r["branch"] for r in rows if r.get("branch", "") != ""}) or None,
     }
