@@ -70,7 +70,7 @@ FIXED, HINGE, SLIDE, HINGE_Z = 0, 1, 2, 3  # HINGE_Z: a hinge about the link's z
 ST_CONVERGED, ST_MAX_ITERS, ST_SINGULAR, ST_UNREACHABLE, ST_ERROR, ST_TIMEOUT = 0, 1, 2, 3, 4, 5
 # cfg: per-solve settings, one float array
 C_TOL_POS, C_TOL_ROT, C_MAX_ITERS, C_SEARCH_ITERS, C_MAX_RESTARTS, C_LAMBDA, C_WBAR, C_MAX_STEP, C_STALL, \
-    C_DEADLINE, C_PROGRESS, NCFG = range(12)
+    C_DEADLINE, C_PROGRESS, C_CLOSEST, NCFG = range(13)
 # info: per-solve outputs
 I_STATUS, I_ITERS, I_POS, I_ROT, I_RESTARTS, NINFO = range(6)
 # MRG32k3a (L'Ecuyer 1999): float arithmetic below 2^53, identical compiled and interpreted.
@@ -496,6 +496,26 @@ else:
 
 
 @jit()
+def _restart(q, lo, hi, rng, restarts, dof):
+    """A fresh start into q: uniform in the middle 60% of each range, or for every 4th restart the whole
+    range, so starts next to the limits are never ruled out while fewer searches leave through one."""
+    m = 0.0 if restarts % 4 == 0 else RESTART_MARGIN
+    for i in range(dof):
+        q[i] = lo[i] + (hi[i] - lo[i]) * (m + (1.0 - 2.0 * m) * rng_uniform(rng))
+
+
+@jit()
+def _nearest_turn(x, x0, lo, hi, per):
+    """x moved by whole periods ``per`` (a full-turn hinge; 0: none) toward x0 while it stays in [lo, hi]."""
+    if per > 0.0:
+        while x - x0 > 0.5 * per and x - per >= lo:
+            x -= per
+        while x0 - x > 0.5 * per and x + per <= hi:
+            x += per
+    return x
+
+
+@jit()
 def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
     """A whole solve: damped LM from q0, then from random configurations until converged or out of budget.
 
@@ -507,6 +527,11 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
     4th restart in the whole range) after search_iters iterations, or after
     `stall` iterations in a row in which its best E did not fall below `progress` times the previous best. Budget: max_iters iterations in total, max_restarts restarts, and the deadline
     (perf_counter_ns; 0 = none, checked every 8 iterations).
+
+    With cfg[C_CLOSEST] set, a converged search does not end the solve: its q (each full-turn hinge
+    moved by whole turns toward q0 within the limits, the same pose) is kept when it is nearer q0 than
+    the converged ones before it, and the next search starts, until the restarts or iterations run out
+    (or the deadline passes); the answer is the converged q nearest q0 (|q - q0| over the joints).
 
     Writes the best-found configuration of the converged search, or the lowest-E q seen, to q_out; info
     gets status, iterations, pos_err, rot_err, restarts of that q. hist (rows >= max_iters + 1, or 0 rows)
@@ -533,7 +558,8 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
     deadline = cfg[C_DEADLINE]
     progress = cfg[C_PROGRESS]
     record = hist.shape[0] > 0
-    # carve the work buffer: q, dq, best_q, g, p, e, R, J, A, tmp, free, A0
+    closest = cfg[C_CLOSEST] != 0.0
+    # carve the work buffer: q, dq, best_q, g, p, e, R, J, A, tmp, free, A0, qs (the clipped start)
     q = work[0: dof]
     dq = work[dof: 2 * dof]
     best_q = work[2 * dof: 3 * dof]
@@ -552,12 +578,15 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
     free = work[o: o + dof]
     o += dof
     A0 = work[o: o + dof * dof].reshape((dof, dof))
+    o += dof * dof
+    qs = work[o: o + dof]
     for i in range(dof):
         if not (abs(q0[i]) < math.inf):
             info[I_STATUS] = -1  # bad input: the caller raises
             return
         q[i] = min(hi[i], max(lo[i], q0[i]))
         best_q[i] = q[i]
+        qs[i] = q[i]
     best_E = math.inf
     best_pe = math.inf
     best_re = math.inf
@@ -567,6 +596,8 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
     search_it = 0
     search_best = math.inf
     since_better = 0
+    found = False  # closest: a search has converged
+    near_d = math.inf
     while True:
         fk_jac(MF, MI, q, p, R, J, True, tmp)
         pe, re = pose_error(pt, Rt, p, R, e, position_only)
@@ -575,29 +606,53 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
             E += w[k] * e[k] * e[k]
         E *= 0.5
         if not (E < math.inf):
-            status = ST_ERROR
+            if not found:
+                status = ST_ERROR
             break
         if record:
             hist[it, 0] = pe
             hist[it, 1] = re
             hist[it, 2] = 0.0
-        if E < best_E:
+        if E < best_E and not found:
             best_E = E
             best_pe = pe
             best_re = re
             for i in range(dof):
                 best_q[i] = q[i]
         if pe <= tol_pos and re <= tol_rot:
-            status = ST_CONVERGED
-            best_pe = pe
-            best_re = re
+            if not closest:
+                status = ST_CONVERGED
+                best_pe = pe
+                best_re = re
+                for i in range(dof):
+                    best_q[i] = q[i]
+                break
+            d = 0.0
             for i in range(dof):
-                best_q[i] = q[i]
-            break
+                x = _nearest_turn(q[i], qs[i], lo[i], hi[i], per[i])
+                dq[i] = x  # dq is free between steps: the candidate
+                d += (x - qs[i]) * (x - qs[i])
+            if d < near_d:
+                near_d = d
+                found = True
+                status = ST_CONVERGED
+                best_pe = pe
+                best_re = re
+                for i in range(dof):
+                    best_q[i] = dq[i]
+            if restarts >= max_restarts or it >= max_iters:
+                break
+            restarts += 1
+            _restart(q, lo, hi, rng, restarts, dof)
+            search_it = 0
+            search_best = math.inf
+            since_better = 0
+            continue
         if it >= max_iters:
             break
         if deadline > 0.0 and (it & 7) == 7 and _now_ns(clk) > deadline:
-            status = ST_TIMEOUT
+            if not found:
+                status = ST_TIMEOUT
             break
         if E < progress * search_best:
             search_best = E
@@ -611,11 +666,7 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
             if restarts >= max_restarts:
                 break
             restarts += 1
-            # restarts draw from the middle 60% of each range, which fewer searches leave through a
-            # limit; every 4th from the whole range, so starts next to the limits are never ruled out
-            m = 0.0 if restarts % 4 == 0 else RESTART_MARGIN
-            for i in range(dof):
-                q[i] = lo[i] + (hi[i] - lo[i]) * (m + (1.0 - 2.0 * m) * rng_uniform(rng))
+            _restart(q, lo, hi, rng, restarts, dof)
             search_it = 0
             search_best = math.inf
             since_better = 0
@@ -627,14 +678,16 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
                     for i in range(dof):
                         J[r, i] = 0.0
         if not lm_step(J, e, dof, lam * E + wbar, A, A0, g, dq, q, lo, hi, free):
-            status = ST_SINGULAR
+            if not found:
+                status = ST_SINGULAR
             break
         n = 0.0
         for i in range(dof):
             n += dq[i] * dq[i]
         n = math.sqrt(n)
         if not (n < math.inf):
-            status = ST_ERROR
+            if not found:
+                status = ST_ERROR
             break
         if n > max_step:
             f = max_step / n
@@ -664,7 +717,7 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
 
 @jit()
 def work_size(dof):
-    return 4 * dof + 9 + 9 + 6 * dof + dof * dof + 6 * dof + 9 + dof + dof * dof
+    return 4 * dof + 9 + 9 + 6 * dof + dof * dof + 6 * dof + 9 + dof + dof * dof + dof
 
 
 @jit()

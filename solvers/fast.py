@@ -174,7 +174,10 @@ class FastLM(Solver):
     which fewer searches leave through a limit; every 4th restart in the whole range). ``max_iters`` caps
     the iterations over all searches (a restart costs an FK evaluation, not an iteration); ``restarts``
     caps the searches after the first; ``deadline_ns`` stops the solve. On failure the lowest-E q found
-    is returned. ``solve_batch`` runs B solves over every core; solve b there equals
+    is returned. With ``closest=True`` a converged search does not end the solve: the searches go on
+    within the same budget (restarts and iterations) and the answer is the converged q nearest q0 in
+    joint distance, each full-turn hinge taken in the turn nearest q0 (TRAC-IK's Distance mode, within
+    this solver's searches). ``solve_batch`` runs B solves over every core; solve b there equals
     ``solve(..., seed=seed + b)``. Always available and for every robot: the interpreted fallback runs
     where numba is absent.
     """
@@ -194,6 +197,8 @@ class FastLM(Solver):
                           "most restarts from random configurations (max_iters usually binds first)"),
         "max_step": Param(math.inf, lambda x: positive(x) or x == math.inf, "> 0 (inf to disable)",
                           "largest |dq| per iteration [rad]"),
+        "closest": Param(False, lambda x: isinstance(x, bool), "true or false",
+                         "search on after a success and return the converged q nearest q0"),
         "backend": Param("auto", one_of(*BACKENDS), " or ".join(BACKENDS),
                          "kernels: auto (numba when available), numba, or python (interpreted fallback)"),
     }
@@ -209,6 +214,7 @@ class FastLM(Solver):
         cfg[self._K.C_MAX_STEP] = self.max_step
         cfg[self._K.C_STALL] = self.stall
         cfg[self._K.C_PROGRESS] = self.progress
+        cfg[self._K.C_CLOSEST] = 1.0 if self.closest else 0.0
         cfg.setflags(write=False)
         self._cfg0 = cfg
         self._cfg_cache = (None, None)

@@ -11,6 +11,7 @@ import numpy as np
 from robots.errors import InputError, UnknownNameError
 
 from .base import REGISTRY, IKResult, Param, Solver, positive_int, positive_or_inf, register
+from .limits import FULL_TURN, full_turn_hinges
 
 RESTARTS_COUNT = 100
 """Default largest number of restarts after the first attempt (the Robotics Toolbox's slimit)."""
@@ -99,10 +100,14 @@ class Restarts(Solver):
     the best attempt's status (with
     "timeout" read as "max_iters" when it was ``time_budget`` that cut it).
 
+    With ``closest=True`` a success does not end the search: the attempts go on within the same
+    budget and the result is the successful attempt whose q (each full-turn hinge moved by whole
+    turns toward q0 within the limits, the same pose) is nearest q0 in joint distance.
+
     Parameters: ``inner`` (a registered solver's name other than "restarts"), ``inner_params``
     (a dict of the inner solver's parameters, validated by it), ``count`` (restarts, >= 0),
-    ``attempt_iters`` (> 0), ``time_budget`` [s] (> 0, inf for none), ``reach_check`` (bool) and
-    ``patience`` (>= 0, 0 disables).
+    ``attempt_iters`` (> 0), ``time_budget`` [s] (> 0, inf for none), ``reach_check`` (bool),
+    ``patience`` (>= 0, 0 disables) and ``closest`` (bool).
     """
 
     name = "restarts"
@@ -123,6 +128,8 @@ class Restarts(Solver):
                              "end as 'unreachable' when the target lies beyond the chain's reach bound"),
         "patience": Param(PATIENCE, _count_ok, "an integer >= 0 (0 disables)",
                           "end as 'unreachable' after this many attempts without a better minimum"),
+        "closest": Param(False, lambda x: isinstance(x, bool), "true or false",
+                         "search on after a success and return the successful q nearest q0"),
     }
 
     def validate(self):
@@ -171,6 +178,11 @@ class Restarts(Solver):
                 beyond = math.sqrt(float(d @ d)) - rb[1]
         certified = beyond > tol_pos
         stale, ref_score, stop_why = 0, math.inf, ""
+        closest = self.closest
+        if closest:
+            q_start = np.array(q0, dtype=float)
+            turns = full_turn_hinges(kin)
+            best_q, best_d = None, math.inf
         while True:
             sub_seed = int(rng.integers(0, 2**63 - 1))
             res = inner.solve(kin, target, qk, tol_pos, tol_rot, per_attempt, seed=sub_seed, record=record,
@@ -180,9 +192,15 @@ class Restarts(Solver):
             if record and res.history is not None:
                 hists.append(res.history)
             score = max(res.pos_err / tol_pos, res.rot_err / tol_rot)
-            if res.success or best is None or score < best_score:
+            if closest and res.success:
+                qc = _toward(res.q, q_start, lo, hi, turns)
+                d = float(np.linalg.norm(qc - q_start))
+                if best is None or not best.success or d < best_d:
+                    best, best_score, best_q, best_d = res, score, qc, d
+            elif not (closest and best is not None and best.success) and (
+                    res.success or best is None or score < best_score):
                 best, best_score = res, score
-            if res.success or res.status == "unreachable":
+            if (res.success and not closest) or res.status == "unreachable":
                 break
             if certified:
                 stop_why = f"the target lies {beyond:.6g} m beyond the reach bound of the chain"
@@ -214,6 +232,21 @@ class Restarts(Solver):
         hist = None
         if record and hists:
             hist = np.concatenate([h[:-1] for h in hists[:-1]] + [hists[-1]])
-        return IKResult(q=best.q.copy(), success=best.success, iterations=total, pos_err=best.pos_err,
+        q = best_q if closest and best.success else best.q.copy()
+        return IKResult(q=q, success=best.success, iterations=total, pos_err=best.pos_err,
                         rot_err=best.rot_err, status=status, history=hist, restarts=attempts - 1, message=message,
                         max_dq_raw=best.max_dq_raw, iterates=best.iterates)
+
+
+def _toward(q, q0, lo, hi, turns) -> np.ndarray:
+    """A copy of q with each full-turn hinge in ``turns`` moved by whole turns toward q0 while it stays
+    within [lo, hi] (the same pose)."""
+    q = np.array(q, dtype=float)
+    if turns is None:
+        return q
+    for i in turns:
+        while q[i] - q0[i] > 0.5 * FULL_TURN and q[i] - FULL_TURN >= lo[i]:
+            q[i] -= FULL_TURN
+        while q0[i] - q[i] > 0.5 * FULL_TURN and q[i] + FULL_TURN <= hi[i]:
+            q[i] += FULL_TURN
+    return q
