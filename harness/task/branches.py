@@ -147,18 +147,19 @@ class BranchOracle:
         the module), minus that of the nearest analytic solution of ``target`` in q's family inside the
         limits. None when the target has no solution in q's family.
 
-        The solution that q is: the target's exact solution on q's branch (``label``, default
-        :meth:`label` of q), in q's representative modulo 2 pi; where it lies beyond a limit, by less
-        than the solve's error (q stopped on the limit), it is clipped onto the limit and counts as one
-        of the target's solutions. So the solve's own error, within its tolerance, does not enter, and
+        The solution that q is: the target's exact solution on q's branch (``label``, or when not given
+        :meth:`label` of q; on no branch, the target's solution nearest q), in q's representative
+        modulo 2 pi; where it lies beyond a limit, by less than the solve's error (q stopped on the
+        limit), it is clipped onto the limit and counts as one of the target's solutions. So the solve's
+        own error, within its tolerance, does not enter, and
         seed_gap >= 0.
         """
         q = np.asarray(q, dtype=float)
+        b = self.label(q) if label is None else label  # before the raw buffer is filled: label() fills it
         v = self.family(q)
         n = self._K.raw_solutions(self._arm.G, target.p, target.R, q, self._arm.kind, v, self._raw)
         if n == 0:
             return None
-        b = self.label(q) if label is None else label
         raw = self._raw[:n]
         mine = raw[:, self.dof] == b if b is not None else np.zeros(n, dtype=bool)
         d = np.abs(_wrap(raw[:, :self.dof] - q)).max(axis=1)
