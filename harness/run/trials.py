@@ -106,7 +106,7 @@ def _ground_truth(ctx: Context, trial, chk, success: bool) -> dict:
     if not (success and ctx.branches.applies):
         return {}
     b = ctx.branches.label(chk.q)
-    return {"branch": b, "seed_gap": ctx.branches.nearest_gap(trial.target, chk.q, trial.q0, b)}
+    return {"branch": b, "seed_gap": ctx.branches.nearest_gap(trial.target, chk.q, trial.q0, label=b)}
 
 
 def point_row(ctx: Context, combo: Combo, trial, found, cfg: RunConfig, floor_s: float) -> list:
