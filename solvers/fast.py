@@ -197,7 +197,7 @@ class FastLM(Solver):
                           "most restarts from random configurations (max_iters usually binds first)"),
         "max_step": Param(math.inf, lambda x: positive(x) or x == math.inf, "> 0 (inf to disable)",
                           "largest |dq| per iteration [rad]"),
-        "closest": Param(False, lambda x: isinstance(x, bool), "true or false",
+        "closest": Param(False, lambda x: isinstance(x, bool), "True or False",
                          "search on after a success and return the converged q nearest q0"),
         "backend": Param("auto", one_of(*BACKENDS), " or ".join(BACKENDS),
                          "kernels: auto (numba when available), numba, or python (interpreted fallback)"),

@@ -128,7 +128,7 @@ class Restarts(Solver):
                              "end as 'unreachable' when the target lies beyond the chain's reach bound"),
         "patience": Param(PATIENCE, _count_ok, "an integer >= 0 (0 disables)",
                           "end as 'unreachable' after this many attempts without a better minimum"),
-        "closest": Param(False, lambda x: isinstance(x, bool), "true or false",
+        "closest": Param(False, lambda x: isinstance(x, bool), "True or False",
                          "search on after a success and return the successful q nearest q0"),
     }
 

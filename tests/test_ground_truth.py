@@ -283,7 +283,7 @@ def test_closest_compiled_equals_the_interpreted_fallback():
 
 def test_closest_must_be_a_boolean():
     """closest='yes' is refused with the valid values named."""
-    with pytest.raises(ValueError, match=r"^solver 'lm-fast': closest='yes' is invalid; valid: true or false$"):
+    with pytest.raises(ValueError, match=r"^solver 'lm-fast': closest='yes' is invalid; valid: True or False$"):
         solvers.make("lm-fast", closest="yes")
-    with pytest.raises(ValueError, match=r"^solver 'restarts': closest=1 is invalid; valid: true or false$"):
+    with pytest.raises(ValueError, match=r"^solver 'restarts': closest=1 is invalid; valid: True or False$"):
         solvers.make("restarts", closest=1)

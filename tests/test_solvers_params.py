@@ -52,6 +52,7 @@ BAD = [
     ("restarts", "time_budget", 0.0, "> 0 [s] (inf for none)"),
     ("restarts", "reach_check", 1, "True or False"),
     ("restarts", "patience", -1, "an integer >= 0 (0 disables)"),
+    ("restarts", "closest", 1, "True or False"),
 ]
 
 MINE = ["alt-jacobian", "analytic", "ccd", "dls", "dls-adaptive", "jacobian-inverse", "jacobian-transpose", "lm",
