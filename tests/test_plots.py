@@ -140,7 +140,8 @@ def test_report_html_flag_writes_the_page_with_the_plotted_gifs(run_dir, plotted
     assert str(run_dir / "report.html") in out.splitlines()
     text = (run_dir / "report.html").read_text(encoding="utf-8")
     gifs = re.findall(r'src="data:image/gif;base64,([^"]*)"', text)
-    assert sorted(base64.b64decode(g) for g in gifs) == sorted((run_dir / f"arm_{r}.gif").read_bytes() for r in ROBOTS)
+    written = [run_dir / f"arm_{r}.gif" for r in ROBOTS] + [p for p in [run_dir / "flip.gif"] if p.exists()]
+    assert sorted(base64.b64decode(g) for g in gifs) == sorted(p.read_bytes() for p in written)
 
 
 @pytest.mark.parametrize("command", [["plot"], ["report", "--html"]])

@@ -590,8 +590,9 @@ def render_run(run: RunData, *, animate: bool = True, reuse_gifs: bool = False) 
     """Render every figure of a run in memory.
 
     A figure whose input the run lacks (no histories, no trajectory suite) is skipped with the
-    reason; the rest are still made. With ``reuse_gifs``, an ``arm_<robot>.gif`` already in the
-    run directory and not older than its trials.csv is taken as it is (rendering is the slow part).
+    reason; the rest are still made. With ``reuse_gifs``, an ``arm_<robot>.gif`` or ``flip.gif``
+    already in the run directory and not older than its trials.csv is taken as it is (rendering
+    is the slow part).
     """
     out = PlotOutput()
     for name, make in FIGURES.items():
@@ -612,10 +613,14 @@ def render_run(run: RunData, *, animate: bool = True, reuse_gifs: bool = False) 
                 out.files[name] = anim.arm_gif(run, robot)
             except RunError as e:
                 out.skipped[name] = str(e)
-        try:
-            out.files["flip.gif"] = anim.flip_gif(run)
-        except RunError as e:
-            out.skipped["flip.gif"] = str(e)
+        old = run.dir / "flip.gif"
+        if reuse_gifs and old.is_file() and old.stat().st_mtime >= (run.dir / "trials.csv").stat().st_mtime:
+            out.files["flip.gif"] = old.read_bytes()
+        else:
+            try:
+                out.files["flip.gif"] = anim.flip_gif(run)
+            except RunError as e:
+                out.skipped["flip.gif"] = str(e)
     return out
 
 

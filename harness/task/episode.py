@@ -18,7 +18,8 @@ tracking error (on the timed paths: the distance from the frame the period aimed
 speed demanded and the one the arm moved at (the largest over joints, as a fraction of that
 joint's velocity limit), velocity-limit hits, jerk (third differences of the measured q), flips
 (periods where the solver asked some joint to move more than ``paths.FLIP_THRESHOLD`` in one
-period: the configuration flips users see on paths), the manipulability along the way, and the
+period, or, for an arm with a closed form, where the arm's branch changed: the configuration flips
+users see on paths), the manipulability along the way, and the
 compute time per period.
 """
 
@@ -142,8 +143,23 @@ class Episode:
     def sim_time_s(self) -> float:
         return self.steps * CONTROL_DT
 
-    def metrics(self) -> dict:
-        """The episode's columns of trials.csv (see docs/columns.md)."""
+    def flip_periods(self, labels=None) -> list[bool]:
+        """Per period: a flip, some joint asked to move more than ``FLIP_THRESHOLD``, or (with ``labels``,
+        the closed-form branch of the start and of each period's measured q, None where there is none)
+        the branch changed from the last labelled configuration."""
+        out = [j > FLIP_THRESHOLD for j in self.jump]
+        if labels is not None:
+            last = labels[0] if labels else None
+            for k, b in enumerate(labels[1:len(out) + 1]):
+                if b is None:
+                    continue
+                if last is not None and b != last:
+                    out[k] = True
+                last = b
+        return out
+
+    def metrics(self, labels=None) -> dict:
+        """The episode's columns of trials.csv (see docs/columns.md); ``labels`` as for :meth:`flip_periods`."""
         st = np.asarray(self.step_time, dtype=float)
         tp = np.asarray(self.track_pos, dtype=float)
         out = {
@@ -154,7 +170,7 @@ class Episode:
             "qd_peak": float(max(self.qd)) if self.qd else None,
             "vel_limit_hits": int(sum(self.clipped)),
             "jerk_rms": self.jerk_rms(),
-            "flips": int(sum(j > FLIP_THRESHOLD for j in self.jump)) if self.timed_path else None,
+            "flips": int(sum(self.flip_periods(labels))) if self.timed_path else None,
             "step_time_p50_s": float(np.median(st)) if st.size else None,
             "step_time_p99_s": float(np.percentile(st, 99)) if st.size else None,
         }
