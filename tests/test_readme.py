@@ -251,6 +251,17 @@ def check_bench(p, out):
     assert out.with_suffix(".csv").read_text().startswith("robot,line,kind,n,")
 
 
+def check_sim(p, out):
+    assert {(r["suite"], r["n"]) for r in rows(out / "summary.csv")} == {
+        ("sim-reach", "1"), ("sim-path", "1"), ("sim-singular", "1")}
+    assert "demand/vmax" in p.stdout
+
+
+def check_sim_singular(p, out):
+    demand = {r["solver"]: float(r["qd_demand_peak"]) for r in rows(out / "trials.csv")}
+    assert demand["pinv"] > 1.0 > demand["dls"]  # episode 0 is the wrist crossing
+
+
 # Each command the README's ```sh blocks show (the part after `pip install ... &&` too), how it is
 # run here, and what is checked. "{out}" is a fresh directory; "<stamp>" a small finished run.
 COVERED = {
@@ -274,6 +285,12 @@ COVERED = {
     "ikbench bench --solvers lm-fast,analytic,rtb-lm,pybullet --csv bench.csv":
         (("--robots", "ur5e", "--n", "10", "--peer-n", "3", "--batch-n", "10", "--max-iters", "500",
           "--csv", "{out}.csv"), check_bench, False),
+    # The sim suites: on one robot and solver, one episode each
+    "ikbench run --suites sim-reach,sim-path,sim-singular":
+        (("--robots", "ur5e", "--solvers", "dls", "--sim-n", "1", "--workers", "1", "--no-progress", "--out", "{out}"),
+         check_sim, False),
+    "ikbench run --robots ur5e --solvers pinv,dls,lm-fast --suites sim-singular --sim kinematic --sim-n 12":
+        (("--sim-n", "1", "--workers", "1", "--no-progress", "--out", "{out}"), check_sim_singular, False),
     PLUGIN_COMMAND: None,  # test_readme_plugin_command_benchmarks_the_example_solver
     "pytest": None,  # test_readme_pip_installs_are_what_ci_installs_and_runs
 }

@@ -288,8 +288,8 @@ def run_sim_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: fl
     largest tracking error (paths); iterations: summed over periods; searches: one per period;
     time_s: the solver's compute summed over periods; max_dq_norm: the largest command sent
     [rad]; max_dq_raw: the largest step asked for; min_manipulability: along the episode; flips:
-    the periods with a joint asked to jump, or with a branch change of the measured q on an arm with
-    a closed form (frames.csv has each period's branch).
+    the periods with a joint asked to jump, or (sim-path) with a branch change of the measured q on
+    an arm with a closed form (frames.csv has each period's branch).
     """
     from ..task.episode import Servo, run_episode
 
@@ -302,7 +302,9 @@ def run_sim_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: fl
     servo = Servo(single, ctx.kin, cfg.tol_pos, cfg.tol_rot, cap, timer, trial.seed)
     ep = run_episode(env, single, options={"trial": trial}, servo=servo, detail=True)
     labels = [ctx.branches.label(q) for q in ep.qs] if ctx.branches.applies and ep.timed_path else None
-    m = ep.metrics(labels)
+    # A branch change is a flip on sim-path, whose paths stay clear of singularities; crossing one
+    # (sim-singular) changes the branch label however smoothly the arm moves.
+    m = ep.metrics(labels if combo.suite == "sim-path" else None)
     ok = ep.success
     row = trial_row(combo, trial, success=ok, pose_ok=ok, status=ep.status, iterations=ep.iterations,
                     searches=ep.steps, pos_err=ep.pos_err, rot_err=ep.rot_err,
