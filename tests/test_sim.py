@@ -178,3 +178,43 @@ def test_a_bad_sim_mode_is_one_line_and_exit_2(tmp_path):
     assert r.returncode == 2
     assert "invalid choice: 'physical'" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_a_killed_sim_run_resumes_to_the_same_episodes(tmp_path):
+    """SIGKILL mid-run, then --resume: the journal's sim rows are accepted as they are (their statuses and
+    a path's success inside the band), and the result equals the uninterrupted run apart from the times."""
+    import os
+    import signal
+    import time
+
+    from harness import rundir
+    from harness.run import journal
+
+    args = ["run", "--robots", "ur5e", "--solvers", "dls,lm", "--suites", "sim-path,sim-singular", "--sim-n", "24",
+            "--workers", "2", "--no-progress"]
+    ref = tmp_path / "ref"
+    assert _cli(*args, "--out", str(ref)).returncode == 0
+    out = tmp_path / "killed"
+    p = subprocess.Popen([sys.executable, "-m", "harness.cli", *args, "--out", str(out)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+    t0 = time.monotonic()
+    while sum(f.read_text().count("\n") for f in (out / journal.JOURNAL).glob("*.trials.csv")) < 8 \
+            if (out / journal.JOURNAL).is_dir() else True:
+        assert p.poll() is None and time.monotonic() - t0 < 120
+        time.sleep(0.02)
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait(timeout=30)
+    done = sum(f.read_text().count("\n") for f in (out / journal.JOURNAL).glob("*.trials.csv"))
+    r = _cli("run", "--resume", str(out), "--workers", "1", "--no-progress")
+    assert r.returncode == 0, r.stderr
+    assert "dropped" not in r.stderr
+    ran = int(r.stderr.rsplit("wrote ", 1)[1].split("(")[1].split()[0])
+    assert ran == 96 - done
+
+    def table(d):
+        with open(d / "trials.csv", newline="") as f:
+            rows = list(csv.reader(f))
+        drop = {rows[0].index(c) for c in rundir.TIME_COLUMNS}
+        return [[v for i, v in enumerate(r) if i not in drop] for r in rows]
+
+    assert table(out) == table(ref)

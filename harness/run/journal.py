@@ -11,15 +11,18 @@ from pathlib import Path
 from ..rundir.io import AtomicWriter, csv_line
 from ..rundir.schema import FRAME_COLUMNS, HISTORY_COLUMNS, TRIAL_COLUMNS
 from ..task import suites
+from ..task.paths import TRACK_BAND
 
 JOURNAL = ".journal"
 FLUSH_EVERY = 0.5  # [s] journal flush period
 NTRIAL = len(TRIAL_COLUMNS)
 JOURNAL_TRIAL_CELLS = NTRIAL + 2  # a journal trial line: the trials.csv row, then its history and frame row counts
-ROW_STATUSES = ("converged", "max_iters", "singular", "unreachable", "error", "timeout")
-_INT_CELLS = ("iterations", "branch")
+ROW_STATUSES = ("converged", "max_iters", "singular", "unreachable", "error", "timeout",
+                "max_steps", "tracked", "off_band")  # the last three: sim episodes
+_INT_CELLS = ("iterations", "branch", "steps", "vel_limit_hits", "flips")
 _FLOAT_CELLS = ("pos_err", "rot_err", "time_s", "time_per_iter_s", "time_norm", "max_dq_norm",
-                "min_manipulability", "limit_violation", "seed_gap")
+                "min_manipulability", "limit_violation", "seed_gap", "sim_time_s", "track_err_max", "track_err_rms",
+                "qd_demand_peak", "qd_peak", "jerk_rms", "step_time_p50_s", "step_time_p99_s")
 
 
 class Done:
@@ -126,8 +129,9 @@ def trial_row_problem(row: list[str], key: tuple[str, str, str], seed: int, n: i
             return f"trial {idx}: {c}={s!r} is not a number"
     if v["success"] == "1":
         pos = float(v["pos_err"]) if v["pos_err"] else math.nan
-        if not pos <= tol_pos:
-            return f"trial {idx}: success=1 with pos_err={v['pos_err']!r} above tol_pos {tol_pos:g}"
+        bound = TRACK_BAND[0] if suites.is_timed_path(key[2]) else tol_pos  # a path succeeds inside its band
+        if not pos <= bound:
+            return f"trial {idx}: success=1 with pos_err={v['pos_err']!r} above {bound:g}"
     return ""
 
 
