@@ -611,18 +611,22 @@ def test_a_solvers_prints_go_to_a_log_in_the_run_directory(tmp_path, closed_pipe
 
 
 EXITS = '''import os
+import signal
+
 from solvers.base import REGISTRY
 from solvers.jacobian import DLS
 
 
 class ExitsSolver(DLS):
     name = "exits"
-    description = "test: os._exit(1) on seeds divisible by 4"
+    description = "test: os._exit(1) on seeds 0 mod 8, a segfault on seeds 1 mod 8"
     family = "test-fault"
 
     def solve(self, kin, target, q0, *args, seed=None, **kwargs):
-        if seed is not None and seed % 4 == 0:
+        if seed is not None and seed % 8 == 0:
             os._exit(1)
+        if seed is not None and seed % 8 == 1:
+            os.kill(os.getpid(), signal.SIGSEGV)
         return super().solve(kin, target, q0, *args, seed=seed, **kwargs)
 
 
@@ -630,19 +634,49 @@ REGISTRY.setdefault("exits", ExitsSolver)
 '''
 
 
-def test_a_solver_that_exits_its_worker_on_the_own_local_cluster_does_not_stall(tmp_path):
-    """os._exit in a solve on ikbench's own LocalCluster: the run finishes, the hit trials are error rows."""
+def test_a_solver_that_kills_its_worker_on_the_own_local_cluster_does_not_stall(tmp_path):
+    """os._exit and a segfault in solves on ikbench's own LocalCluster (two worker processes, 24 trials of two
+    robots x two solvers): the run finishes, the hit trials are error rows, every other trial ran."""
     pytest.importorskip("distributed")
     (tmp_path / "exits_plugin.py").write_text(EXITS)
     env = _env(IKBENCH_PLUGINS="exits_plugin")
     env["PYTHONPATH"] += os.pathsep + str(tmp_path)
     out = tmp_path / "run"
+    t0 = time.monotonic()
     r = subprocess.run([sys.executable, "-m", "harness.cli", "run", "--executor", "dask", "--workers", "2", "--robots",
-                        ROBOT, "--solvers", "exits", "--suites", "reachable", "--n", "6", "--seed", "1", "--out",
-                        str(out), "--no-progress"], capture_output=True, text=True, env=env, timeout=240)
+                        "planar2,planar3", "--solvers", "exits,dls", "--suites", "reachable", "--n", "6", "--seed", "2",
+                        "--protocol", "single", "--out", str(out), "--no-progress"], capture_output=True, text=True,
+                       env=env, timeout=120)
+    took = time.monotonic() - t0
     assert r.returncode == 0, r.stderr
     assert "Traceback" not in r.stderr
     rows = list(csv.DictReader(open(out / "trials.csv")))
-    hit = [x for x in rows if int(x["seed"]) % 4 == 0]
-    assert hit and all(x["status"] == "error" and "worker process died" in x["error"] for x in hit)
-    assert len(rows) == 6
+    assert len(rows) == 24
+    exits = [x for x in rows if x["solver"] == "exits"]
+    hit = [x for x in exits if int(x["seed"]) % 8 in (0, 1)]
+    assert len(hit) >= 2, [x["seed"] for x in exits]
+    for x in rows:
+        if x in hit:
+            assert x["status"] == "error" and "worker process died" in x["error"], x
+        else:
+            assert x["status"] != "error", x
+    assert took < 60, took
+
+
+def test_a_local_cluster_without_workers_stops_the_run_with_the_resume_command(tmp_path, monkeypatch):
+    """Should our LocalCluster lose every worker for good, the run stops with one line, not a wait for ever."""
+    import threading
+    from types import SimpleNamespace
+
+    from harness.run.executors import dask as dask_exec
+    from robots.errors import RunError
+
+    monkeypatch.setattr(dask_exec, "WORKERLESS_LIMIT", 0.3)
+    ex = dask_exec.DaskExecutor.__new__(dask_exec.DaskExecutor)
+    ex.cluster = SimpleNamespace(scheduler_info={"workers": {}})
+    waiting = SimpleNamespace(is_empty=lambda: False, has_ready=lambda: False, thread_condition=threading.Condition())
+    session = SimpleNamespace(meta_path=tmp_path / "run" / "run.json")
+    t0 = time.monotonic()
+    with pytest.raises(RunError, match=f"no worker for 0.3 s .*continue with: ikbench run --resume {tmp_path / 'run'}$"):
+        next(ex._completed(waiting, session))
+    assert time.monotonic() - t0 < 5

@@ -23,7 +23,9 @@ Faults: a task whose worker process dies is run again by the scheduler on anothe
 (Dask reschedules the tasks of a lost worker), so killing a worker loses no trials. A task
 that kills ``allowed-failures + 1`` workers (the scheduler's ``KilledWorker``) is split into
 one task per trial; a single trial that still kills its workers is recorded as an error row,
-so a trial that crashes its worker costs only itself and the run finishes. A solve that
+so a trial that crashes its worker costs only itself and the run finishes. On ikbench's own
+LocalCluster the nannies restart their workers however often they die (see LOCAL_CONFIG); should the
+cluster still be left without a worker, the run stops with the resume command. A solve that
 ignores its deadline past the hard limit (timeout + max(grace, timeout), as locally) is
 abandoned by its task, recorded with status ``timeout``, and its worker process restarted
 (``Client.restart_workers``; the worker needs a nanny, the default of ``dask worker``).
@@ -39,6 +41,7 @@ import logging
 import os
 import queue
 import threading
+import time
 import uuid
 
 from robots.errors import RunError
@@ -57,8 +60,15 @@ LOCAL_ALLOWED_FAILURES = 2  # a task may lose this many workers of our own Local
 SINGLE_ATTEMPTS = 2  # submissions of a lone trial that ends in KilledWorker before it is recorded as an error
 # One task in flight per worker thread (scheduler-side queuing), so that a worker that dies had only the
 # task it was running: Dask then blames that task alone (it marks every task processing on a lost worker).
+# The LocalCluster (a SpecCluster) hard-closes the nanny of a worker that has not registered again within
+# lost-worker-timeout of its death (meant for batch-job workers); a worker that a solver kills over and over
+# is often restarting just then, and the run would lose its workers one by one and wait for ever. Our nannies
+# restart their workers themselves, so they are never closed for it. The setting is read when a worker is
+# lost, so it stays in force while the cluster runs.
 LOCAL_CONFIG = {"distributed.scheduler.allowed-failures": LOCAL_ALLOWED_FAILURES,
-                "distributed.scheduler.worker-saturation": 1.0}
+                "distributed.scheduler.worker-saturation": 1.0,
+                "distributed.deploy.lost-worker-timeout": "3650d"}
+WORKERLESS_LIMIT = 20.0  # [s] our LocalCluster without a worker while trials wait: the run stops with a message
 IN_FLIGHT_PER_THREAD = 2  # tasks submitted per worker thread at a time
 NETWORK_SCHEMES = ("tcp", "tls", "ws", "wss")  # the schemes of a scheduler in another process
 INSTALL_HINT = "pip install 'ikbench[distributed]'"
@@ -301,6 +311,7 @@ class DaskExecutor:
         self.cfg = cfg
         distributed = require()
         self.cluster = None
+        self._config = None
         # The client logs a lost scheduler with tracebacks; the run reports it in one line itself.
         self._client_log = logging.getLogger("distributed.client")
         self._client_level = self._client_log.level
@@ -308,9 +319,13 @@ class DaskExecutor:
         if self.address is None:
             import dask
 
-            with dask.config.set(LOCAL_CONFIG):
+            self._config = dask.config.set(LOCAL_CONFIG)  # restored by close()
+            try:
                 self.cluster = distributed.LocalCluster(n_workers=cfg.workers, threads_per_worker=1, processes=True,
                                                         dashboard_address=":0", silence_logs=logging.ERROR)
+            except BaseException:
+                self._config.__exit__(None, None, None)
+                raise
             self.client = distributed.Client(self.cluster, set_as_default=False)
             self.address = self.cluster.scheduler_address
             self._client_log.setLevel(logging.CRITICAL)
@@ -324,10 +339,15 @@ class DaskExecutor:
         try:
             self.client.close()
         finally:
-            if self.cluster is not None:
-                self.cluster.close()
-                self.cluster = None
-            self._client_log.setLevel(self._client_level)
+            try:
+                if self.cluster is not None:
+                    self.cluster.close()
+                    self.cluster = None
+            finally:
+                if self._config is not None:
+                    self._config.__exit__(None, None, None)
+                    self._config = None
+                self._client_log.setLevel(self._client_level)
 
     def restart(self, address: str) -> str:
         """Restart the worker process at ``address`` (its nanny starts a fresh one); what was done, for the row."""
@@ -342,6 +362,29 @@ class DaskExecutor:
     def threads(self) -> int:
         """Worker threads in the cluster now (at least 1)."""
         return max(1, sum(self.client.nthreads().values()))
+
+    def _completed(self, finished, s: Session):
+        """The futures of ``finished`` as they complete; on our own LocalCluster, a RunError (with the resume
+        command) when it has had no worker for WORKERLESS_LIMIT while trials wait, rather than a wait for ever."""
+        since = None
+        while not finished.is_empty():
+            if finished.has_ready():
+                yield from finished.next_batch(block=False)
+                since = None
+                continue
+            with finished.thread_condition:  # notified as each future completes
+                if not finished.has_ready():
+                    finished.thread_condition.wait(0.5)
+            if finished.has_ready():
+                continue
+            if self.cluster is None or self.cluster.scheduler_info.get("workers"):
+                since = None
+            elif since is None:
+                since = time.monotonic()
+            elif time.monotonic() - since > WORKERLESS_LIMIT:
+                raise RunError(f"the Dask LocalCluster has had no worker for {WORKERLESS_LIMIT:g} s (its worker "
+                               f"processes die and are not restarted); continue with: ikbench run --resume "
+                               f"{s.meta_path.parent}")
 
     def run(self, s: Session) -> None:
         """Submit the units, journal the rows as tasks finish, retry what a dead worker lost."""
@@ -383,7 +426,7 @@ class DaskExecutor:
 
         refill()
         try:
-            for f in finished:
+            for f in self._completed(finished, s):
                 combo, indices, attempts = pending.pop(f)
                 if f.status == "finished":
                     try:
