@@ -585,14 +585,18 @@ REGISTRY.setdefault("chatty", Chatty)
 '''
 
 
+@pytest.mark.parametrize("executor", ["local", "dask"])
 @pytest.mark.parametrize("closed_pipe", [False, True])
-def test_a_solvers_prints_go_to_a_log_in_the_run_directory(tmp_path, closed_pipe):
+def test_a_solvers_prints_go_to_a_log_in_the_run_directory(tmp_path, closed_pipe, executor):
+    """Not to ikbench's standard output or error, on either executor; a closed stdout costs no trial."""
+    if executor == "dask":
+        pytest.importorskip("distributed")
     (tmp_path / "chatty_plugin.py").write_text(CHATTY)
     env = _env(IKBENCH_PLUGINS="chatty_plugin")
     env["PYTHONPATH"] += os.pathsep + str(tmp_path)
     out = tmp_path / "run"
     args = [sys.executable, "-m", "harness.cli", "run", "--robots", ROBOT, "--solvers", "chatty", "--suites",
-            "reachable", "--n", "3", "--workers", "1", "--no-progress", "--out", str(out)]
+            "reachable", "--n", "3", "--workers", "1", "--no-progress", "--out", str(out), "--executor", executor]
     if closed_pipe:
         rfd, wfd = os.pipe()
         os.close(rfd)

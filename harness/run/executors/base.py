@@ -23,6 +23,8 @@ from ..journal import Journal
 from ..plan import Combo, Units
 from ..trials import TrialId, trial_row
 
+SOLVER_OUTPUT = "solver-output.log"  # in the run directory: what solvers print in the workers
+
 
 @dataclass
 class Session:
@@ -56,6 +58,16 @@ class Session:
         if key not in seen:
             seen.add(key)
             print(text, file=sys.stderr)
+
+    @property
+    def output_log(self) -> Path:
+        """The run directory's log of what solvers print in the workers (never ikbench's own output)."""
+        return self.meta_path.parent / SOLVER_OUTPUT
+
+    def solver_output(self, text: str) -> None:
+        """Append what a worker's solvers printed to :attr:`output_log`."""
+        with open(self.output_log, "a", encoding="utf-8", errors="replace") as f:
+            f.write(text)
 
     def calibrated(self, worker: int, floor_s: float) -> None:
         """A worker's calibration, recorded in run.json (written at once)."""

@@ -187,6 +187,64 @@ def connect(distributed, address: str, source: str):
 
 # --- on a worker ---------------------------------------------------------------------------------
 
+OUTPUT_MAX = 1 << 20  # [characters] of a solver's prints a chunk returns; beyond, they are cut with a mark
+
+
+class _Captured:
+    """What the solvers of one unit thread print, kept for the run directory's log (at most OUTPUT_MAX)."""
+
+    def __init__(self):
+        self.parts: list[str] = []
+        self.size = 0
+        self.cut = False
+
+    def write(self, text: str) -> None:
+        if self.size + len(text) > OUTPUT_MAX:
+            text = text[:max(0, OUTPUT_MAX - self.size)]
+            self.cut = True
+        self.parts.append(text)
+        self.size += len(text)
+
+    def text(self) -> str:
+        return "".join(self.parts) + ("\n[ikbench: more output of this chunk was cut]\n" if self.cut else "")
+
+
+class _ThreadRouted:
+    """sys.stdout or sys.stderr of a Dask worker process: what a unit thread writes is captured for the run's
+    log (never the worker's, so never ikbench's, output); every other thread writes through as before."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+    def write(self, text):
+        cap = _CAPTURE.get(threading.get_ident())
+        if cap is None:
+            return self._stream.write(text)
+        cap.write(str(text))
+        return len(text)
+
+    def flush(self):
+        if threading.get_ident() not in _CAPTURE:
+            self._stream.flush()
+
+
+_CAPTURE: dict[int, _Captured] = {}  # unit thread id -> its capture, in each worker process
+
+
+def _route_output() -> None:
+    """Install the thread-routed sys.stdout and sys.stderr in this worker process (once)."""
+    import sys
+
+    with _STATES_LOCK:
+        for name in ("stdout", "stderr"):
+            stream = getattr(sys, name)
+            if not isinstance(stream, _ThreadRouted):
+                setattr(sys, name, _ThreadRouted(stream))
+
+
 _STATES: dict = {}  # (run key, thread id) -> (WorkerState, sessions seen), in each worker process
 _STATES_LOCK = threading.Lock()
 
@@ -242,9 +300,16 @@ def run_chunk(cfg_dict: dict, modules: list[str], combo: tuple, indices: list[in
         "calibration": a calibration floor [s] to record (the first of this worker, or a recalibration)
         or None, "call_floors": the call floors sampled after the unit, "rows": [messages.Row],
         "lost": [messages.Lost], "hung":
-        (index, seconds) of an abandoned solve or None, "rest": indices not run because of it}.
+        (index, seconds) of an abandoned solve or None, "rest": indices not run because of it, "output": what
+        the solvers printed (for the run directory's log)}.
     """
-    st, new_session = _state(cfg_dict, modules, session)
+    _route_output()
+    captured = _Captured()
+    _CAPTURE[threading.get_ident()] = captured  # the plugins' imports and the calibration print here too
+    try:
+        st, new_session = _state(cfg_dict, modules, session)
+    finally:
+        del _CAPTURE[threading.get_ident()]
     floor_s = st.recalibrate_if_due()
     if new_session:
         floor_s = st.floor_s
@@ -253,10 +318,12 @@ def run_chunk(cfg_dict: dict, modules: list[str], combo: tuple, indices: list[in
     end = object()
 
     def work():
+        _CAPTURE[threading.get_ident()] = captured
         try:
             st.run_unit(Combo(*combo), indices, msgs.put, lambda: msgs.put(msg.Tick()))
         finally:
             msgs.put(end)
+            del _CAPTURE[threading.get_ident()]
 
     threading.Thread(target=work, name="ikbench-unit", daemon=True).start()
     rows, lost, hung, floors, notes = [], [], None, [], []
@@ -292,7 +359,7 @@ def run_chunk(cfg_dict: dict, modules: list[str], combo: tuple, indices: list[in
     address = _worker_address()
     return {"worker": f"{address} pid {os.getpid()} thread {threading.get_ident()}", "address": address,
             "calibration": floor_s, "call_floors": floors, "rows": rows, "lost": lost, "hung": hung, "notes": notes,
-            "rest": [i for i in indices if i not in done]}
+            "rest": [i for i in indices if i not in done], "output": captured.text()}
 
 
 # --- in the parent ---------------------------------------------------------------------------------
@@ -435,6 +502,8 @@ class DaskExecutor:
                         raise lost(one_line(e)) from None
                     for note in res.get("notes", ()):
                         s.note(note.key, note.text)
+                    if res.get("output"):
+                        s.solver_output(res["output"])
                     for r in res["rows"]:
                         s.add_row(combo, r.row, r.histories, r.frames)
                     for x in res["lost"]:

@@ -30,9 +30,6 @@ STOP_GRACE = 2.0  # [s] for the workers to exit at the end before they are kille
 START_FAILURES = 3  # worker processes that die before they are ready, in a row, before the run gives up
 
 
-SOLVER_OUTPUT = "solver-output.log"  # in the run directory: what solvers print in the worker processes
-
-
 def _redirect_output(log_path: str | None) -> None:
     """Send this process's stdout and stderr (a solver's prints) to ``log_path``, not to ikbench's output."""
     if not log_path:
@@ -149,7 +146,7 @@ class LocalExecutor:
 
         def spawn():
             nonlocal next_wid
-            workers.append(_Worker(ctx, cfg_dict, s.modules, next_wid, str(s.meta_path.parent / SOLVER_OUTPUT)))
+            workers.append(_Worker(ctx, cfg_dict, s.modules, next_wid, str(s.output_log)))
             next_wid += 1
 
         def lose_current(w: _Worker, text: str, status: str, requeue: bool = True):
@@ -254,7 +251,7 @@ class LocalExecutor:
                 w.proc.join(max(0.0, deadline - time.monotonic()))
                 if w.proc.is_alive():
                     w.kill()
-            log = s.meta_path.parent / SOLVER_OUTPUT
+            log = s.output_log
             try:
                 if log.stat().st_size == 0:  # no solver printed anything: no file
                     log.unlink()
