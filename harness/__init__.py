@@ -8,6 +8,26 @@ Importing ``harness`` registers the Gymnasium environment ``ikbench/Reach-v0``.
 """
 
 import os
+import signal as _signal
+import sys as _sys
+
+
+def _interrupted_at_start(signum, frame):
+    """Ctrl-C while the ``ikbench`` command is still importing (before its main runs): one line, exit 130."""
+    os.write(2, b"ikbench: interrupted\n")
+    os._exit(130)
+
+
+def _is_the_command() -> bool:
+    """Is this process the ``ikbench`` command (the console script, or ``python -m harness.cli``)?"""
+    argv = list(getattr(_sys, "orig_argv", _sys.argv))
+    by_m = any(a == "-m" and b == "harness.cli" for a, b in zip(argv, argv[1:])) or "-mharness.cli" in argv
+    return by_m or os.path.basename(_sys.argv[0] if _sys.argv else "") == "ikbench"
+
+
+if (_is_the_command() and _signal.getsignal(_signal.SIGINT) is _signal.default_int_handler
+        and __import__("threading").current_thread() is __import__("threading").main_thread()):
+    _signal.signal(_signal.SIGINT, _interrupted_at_start)  # harness.cli.main puts the default back
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must precede mujoco's GL import
 

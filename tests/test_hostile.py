@@ -451,6 +451,21 @@ def test_sigterm_during_the_final_write_is_an_interruption_and_tmp_files_are_cle
     assert json.loads((out / "run.json").read_text())["status"] == "complete"
 
 
+@pytest.mark.parametrize("delay", [0.05, 0.2, 0.5, 1.0, 2.0])
+def test_ctrl_c_in_the_first_seconds_is_one_line_and_130(tmp_path, delay):
+    """Ctrl-C (to the process group, as a terminal sends it) while ikbench imports, starts its workers or runs:
+    one line, exit 130, no traceback from ikbench or its worker processes."""
+    out = tmp_path / "run"
+    p = _popen(*SLOW, "--n", "200", "--out", out)
+    time.sleep(delay)
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err, err
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert len(lines) == 1 and lines[0].startswith("ikbench: interrupted"), err
+
+
 def test_a_full_disk_mid_run_marks_run_json_failed_with_the_reason(tmpfs):
     fs = tmpfs("200k")
     out = fs.path / "run"
@@ -561,6 +576,24 @@ def test_ctrl_c_during_a_hung_connect_advises_no_resume(tmp_path):
         srv.close()
     assert p.returncode in (2, 130), err
     assert "--resume" not in err and "Traceback" not in err, err
+
+
+def test_ctrl_c_of_a_run_on_the_own_local_cluster_prints_no_worker_traceback(tmp_path):
+    """The terminal's SIGINT reaches the Dask worker processes too: they leave it to ikbench, which says how to
+    continue in one line."""
+    pytest.importorskip("distributed")
+    out = tmp_path / "run"
+    p = _popen(*SLOW[:-3], "--workers", "2", "--executor", "dask", "--no-progress", "--n", "2000", "--out", out)
+    try:
+        _wait_for(lambda: _journal_lines(out) >= 2, p, timeout=60)
+        os.killpg(p.pid, signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err, err
+    assert [x for x in err.splitlines() if x.strip()] == [f"ikbench: interrupted; continue with: ikbench run --resume {out}"]
 
 
 # --- a solver's own output --------------------------------------------------------------------

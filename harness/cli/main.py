@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 
 import robots
 import solvers
 from robots.errors import IKBenchError
 
+from .. import _interrupted_at_start
 from ..reports import html, table
 from ..run.config import DEFAULT_ROBOTS, load_plugins
 from ..task import suites
@@ -118,6 +120,8 @@ def error(text: str) -> int:
 
 def main(argv=None) -> int:
     try:
+        if signal.getsignal(signal.SIGINT) is _interrupted_at_start:  # imports done: Ctrl-C is ours now
+            signal.signal(signal.SIGINT, signal.default_int_handler)
         return _main(argv)
     except KeyboardInterrupt:  # Ctrl-C outside a run (which says how to resume): no traceback
         print("ikbench: interrupted", file=sys.stderr)

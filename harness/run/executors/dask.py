@@ -187,6 +187,15 @@ def connect(distributed, address: str, source: str):
 
 # --- on a worker ---------------------------------------------------------------------------------
 
+def dask_setup(worker) -> None:
+    """The preload of our LocalCluster's workers: Ctrl-C reaches every process of the terminal's group, and the
+    parent alone handles it (it stops the run and the cluster); a worker would print a KeyboardInterrupt traceback."""
+    import signal
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 OUTPUT_MAX = 1 << 20  # [characters] of a solver's prints a chunk returns; beyond, they are cut with a mark
 
 
@@ -389,7 +398,8 @@ class DaskExecutor:
             self._config = dask.config.set(LOCAL_CONFIG)  # restored by close()
             try:
                 self.cluster = distributed.LocalCluster(n_workers=cfg.workers, threads_per_worker=1, processes=True,
-                                                        dashboard_address=":0", silence_logs=logging.ERROR)
+                                                        dashboard_address=":0", silence_logs=logging.ERROR,
+                                                        preload=[__name__])  # dask_setup, in every worker
             except BaseException:
                 self._config.__exit__(None, None, None)
                 raise

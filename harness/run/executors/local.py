@@ -50,6 +50,21 @@ def _redirect_output(log_path: str | None) -> None:
     sys.stderr = open(2, "w", buffering=1, closefd=False)
 
 
+def _start_ignoring_sigint(proc) -> None:
+    """Start ``proc`` with Ctrl-C ignored from its first instruction (the disposition is inherited): the parent
+    handles it, and a worker still importing would print a KeyboardInterrupt traceback."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        proc.start()
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        proc.start()
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 def _worker_main(conn, cfg_dict: dict, modules: list[str], log_path: str | None = None) -> None:
     """A local worker process: calibrate, then run the units the parent sends until it sends None."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
@@ -103,7 +118,7 @@ class _Worker:
         parent, child = ctx.Pipe(duplex=True)
         self.proc = ctx.Process(target=_worker_main, args=(child, cfg_dict, modules, log_path), daemon=True,
                                 name=f"ikbench-worker-{wid}")
-        self.proc.start()
+        _start_ignoring_sigint(self.proc)
         child.close()
         self.conn = parent
         self.wid = wid
