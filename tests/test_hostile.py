@@ -168,6 +168,130 @@ def test_units_hold_no_per_trial_state(tmp_path):
     assert 5 in d and 6 not in d and len(d) == 1 and len(d.bits) == 125_000
 
 
+def _random_trial_rows(n: int, seed: int = 0) -> list[dict]:
+    """trials.csv rows (strings) with NaNs, infinities, empty cells, ties and failures."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    special = {"max_dq_raw": ["nan", "inf", ""], "pos_err": ["inf", "", "0.0"], "rot_err": ["", "1e-300", "0.0"]}
+    rows = []
+    for i in range(n):
+        v = {c: "" for c in rundir.TRIAL_COLUMNS}
+        v.update(robot=ROBOT, solver="dls", suite="reachable", trial=str(i), seed=str(i), status="converged",
+                 success=str(int(rng.random() < 0.7)), pose_ok=str(int(rng.random() < 0.8)),
+                 iterations=str(int(rng.integers(1, 50))), searches=str(int(rng.integers(1, 4))))
+        for c in ("pos_err", "rot_err", "time_s", "time_per_iter_s", "time_norm", "max_dq_norm", "max_dq_raw",
+                  "pos_err_excess", "limit_violation"):
+            odd = special.get(c, ["", "0.0", "5e-324"])
+            v[c] = odd[int(rng.integers(len(odd)))] if rng.random() < 0.01 else repr(float(np.exp(rng.normal(-8, 3))))
+        rows.append(v)
+    if n > 4:
+        rows[3]["time_s"] = rows[4]["time_s"]  # a tie
+    return rows
+
+
+def _same(a: dict, b: dict) -> bool:
+    import math
+
+    return a.keys() == b.keys() and all(
+        x == y or (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y))
+        for x, y in zip(a.values(), b.values()))
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 400, 3001])
+def test_the_summary_in_bounded_memory_is_numpys(n):
+    """Columns held 7 values at a time (the rest in temporary files): every median and percentile is what
+    numpy gives over all the values, NaNs and infinities included."""
+    import numpy as np
+
+    from harness.rundir import stats
+
+    rows = _random_trial_rows(n, seed=n)
+    held = rundir.summarize(rows, hold=10**9)
+    spilled = rundir.summarize(rows, hold=7)
+    assert _same(held, spilled), (held, spilled)
+    times = np.array([float(r["time_s"]) for r in rows if r["time_s"] != ""])
+    assert held["time_p95_s"] == np.percentile(times, 95) or np.isnan(times).any()
+    rng = np.random.default_rng(n)
+    for a in (rng.normal(size=n), rng.integers(-2, 3, size=n).astype(float),
+              rng.choice([0.0, np.inf, -np.inf, 5e-324, 1.0], size=n)):
+        col = stats.Column(hold=3)
+        for x in a.tolist():
+            col.add(x)
+        with np.errstate(invalid="ignore"):  # inf - inf in numpy's interpolation
+            want = (np.median(a), np.percentile(a, 95), np.percentile(a, 99))
+        for got, want in zip((col.median(), col.percentile(95), col.percentile(99)), want):
+            assert got == want or (np.isnan(got) and np.isnan(want)), (got, want)
+        col.close()
+
+
+def _journal_of(out: Path, rows: list[dict], seed: int = 0) -> None:
+    """A journal of ``rows`` for combination 0, in shuffled order with some rows given twice."""
+    import random
+
+    d = out / journal.JOURNAL
+    d.mkdir(parents=True)
+    order = list(range(len(rows))) + list(range(0, len(rows), 97))
+    random.Random(seed).shuffle(order)
+    with open(d / "c00000.trials.csv", "w", newline="") as f:
+        for i in order:
+            f.write(journal.csv_line([rows[i][c] for c in rundir.TRIAL_COLUMNS] + [0, 0]))
+
+
+def _finalize_peak(tmp_path: Path, n: int) -> tuple[int, Path, list[dict]]:
+    rows = _random_trial_rows(n, seed=1)
+    out = tmp_path / f"n{n}"
+    _journal_of(out, rows)
+    cfg = config.RunConfig(robots=(ROBOT,), solvers=("dls",), suites=("reachable",), n=n)
+    j = journal.Journal(out)
+    tracemalloc.start()
+    loop.finalize(out, cfg, [plan.Combo(0, ROBOT, "dls", "reachable")], j, hold=500)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return peak, out, rows
+
+
+def test_finalize_memory_does_not_grow_with_n(tmp_path):
+    """The journal of 2,000 and of 20,000 trials (shuffled, some given twice), sorted 500 rows at a time:
+    the same peak memory; trials.csv is sorted with the first of each trial, summary.csv exact."""
+    small, _, _ = _finalize_peak(tmp_path, 2_000)
+    large, out, rows = _finalize_peak(tmp_path, 20_000)
+    assert large < 1.5 * small, (small, large)
+    got = list(csv.DictReader(open(out / "trials.csv")))
+    assert [r["trial"] for r in got] == [str(i) for i in range(20_000)]
+    assert got == [{c: r[c] for c in rundir.TRIAL_COLUMNS} for r in rows]
+    summary = next(csv.DictReader(open(out / "summary.csv")))
+    want = rundir.summarize(rows, hold=10**9)
+    assert summary == {k: rundir.fmt(want[k]) for k in rundir.SUMMARY_COLUMNS}
+    assert not [p for p in (out / journal.JOURNAL).iterdir() if p.name.startswith(".")]
+
+
+def test_a_run_of_a_billion_trials_stays_small_and_stops_with_the_resume_command(tmp_path):
+    """--n 10^9 under a 3 GB address-space limit: nothing per trial is allocated up front, the parent stays
+    below 400 MB resident while trials run, and Ctrl-C leaves a resumable run."""
+    import resource
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
+
+    out = tmp_path / "run"
+    p = subprocess.Popen([sys.executable, "-m", "harness.cli", *RUN[:-5], "--n", str(10**9), "--workers", "1",
+                          "--no-progress", "--out", str(out)], env=_env(), stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True, preexec_fn=limit)
+    try:
+        _wait_for(lambda: _journal_lines(out) >= 50, p, timeout=60)
+        rss = next(int(x.split()[1]) for x in open(f"/proc/{p.pid}/status") if x.startswith("VmHWM"))
+        os.killpg(p.pid, signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert p.returncode == 130, err
+    assert err.strip() == f"ikbench: interrupted; continue with: ikbench run --resume {out}"
+    assert rss < 400_000, rss  # [kB]
+    assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
+
+
 # --- refused at the command line ----------------------------------------------------------------
 
 RUN = ["run", "--robots", ROBOT, "--solvers", "dls", "--suites", "reachable", "--n", "2", "--workers", "1",
@@ -593,7 +717,8 @@ def test_ctrl_c_of_a_run_on_the_own_local_cluster_prints_no_worker_traceback(tmp
             os.killpg(p.pid, signal.SIGKILL)
     assert p.returncode == 130, err
     assert "Traceback" not in err, err
-    assert [x for x in err.splitlines() if x.strip()] == [f"ikbench: interrupted; continue with: ikbench run --resume {out}"]
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert lines == [f"ikbench: interrupted; continue with: ikbench run --resume {out}"], err
 
 
 # --- a solver's own output --------------------------------------------------------------------
@@ -714,6 +839,7 @@ def test_a_local_cluster_without_workers_stops_the_run_with_the_resume_command(t
     waiting = SimpleNamespace(is_empty=lambda: False, has_ready=lambda: False, thread_condition=threading.Condition())
     session = SimpleNamespace(meta_path=tmp_path / "run" / "run.json")
     t0 = time.monotonic()
-    with pytest.raises(RunError, match=f"no worker for 0.3 s .*continue with: ikbench run --resume {tmp_path / 'run'}$"):
+    resume = f"continue with: ikbench run --resume {tmp_path / 'run'}$"
+    with pytest.raises(RunError, match=f"no worker for 0.3 s .*{resume}"):
         next(ex._completed(waiting, session))
     assert time.monotonic() - t0 < 5

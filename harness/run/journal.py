@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import csv
+import heapq
 import io
 import math
+import tempfile
 import time
 from pathlib import Path
 
@@ -14,6 +16,8 @@ from ..task import suites
 
 JOURNAL = ".journal"
 FLUSH_EVERY = 0.5  # [s] journal flush period
+SORT_ROWS = 20_000  # trial rows sorted in memory at the end; a combination with more is merged from files
+MERGE_FAN_IN = 16  # sorted runs merged at once
 NTRIAL = len(TRIAL_COLUMNS)
 JOURNAL_TRIAL_CELLS = NTRIAL + 2  # a journal trial line: the trials.csv row, then its history and frame row counts
 ROW_STATUSES = ("converged", "max_iters", "singular", "unreachable", "error", "timeout")
@@ -254,6 +258,68 @@ class Journal:
             if kind == "trials" and ncols == NTRIAL:
                 return [r[:NTRIAL] for r in csv.reader(f) if len(r) in (NTRIAL, JOURNAL_TRIAL_CELLS)]
             return [r for r in csv.reader(f) if len(r) == ncols]
+
+    def sorted_trials(self, combo_index: int, n: int, hold: int = SORT_ROWS):
+        """The trial rows of a combination (trials.csv cells) by trial index 0..n-1, the first of any index given
+        twice, with memory bounded whatever n: runs of ``hold`` rows are sorted in memory and, when there is
+        more than one, kept in temporary files of the journal and merged."""
+        p = self.path(combo_index, "trials")
+        if not p.exists():
+            return
+        runs: list = []
+        try:
+            chunk: list = []
+            with open(p, newline="") as f:
+                for r in csv.reader(f):
+                    if len(r) not in (NTRIAL, JOURNAL_TRIAL_CELLS):
+                        continue
+                    i = int(r[3])
+                    if 0 <= i < n:
+                        chunk.append((i, r[:NTRIAL]))
+                        if len(chunk) >= hold:
+                            runs.append(self._sorted_run(chunk))
+                            chunk = []
+                            if len(runs) >= MERGE_FAN_IN:  # open files and their buffers stay bounded too
+                                runs = [self._merged_run(runs)]
+            chunk.sort(key=lambda x: x[0])  # stable: of the same index, the first journaled stays first
+            if runs:
+                runs.append(self._sorted_run(chunk))
+                merged = heapq.merge(*(self._read_run(f) for f in runs), key=lambda x: x[0])
+            else:
+                merged = iter(chunk)
+            last = -1
+            for i, row in merged:
+                if i != last:
+                    last = i
+                    yield row
+        finally:
+            for f in runs:
+                f.close()
+
+    def _sorted_run(self, chunk: list):
+        """A temporary file (in the journal) of ``chunk`` sorted by index, rewound."""
+        chunk.sort(key=lambda x: x[0])
+        f = tempfile.TemporaryFile("w+", newline="", prefix=".sort-", dir=self.dir)
+        csv.writer(f, lineterminator="\n").writerows(row for _, row in chunk)
+        f.seek(0)
+        return f
+
+    def _merged_run(self, runs: list):
+        """One temporary file of the sorted ``runs`` merged (they are closed), rewound."""
+        f = tempfile.TemporaryFile("w+", newline="", prefix=".sort-", dir=self.dir)
+        try:
+            w = csv.writer(f, lineterminator="\n")
+            w.writerows(row for _, row in heapq.merge(*(self._read_run(r) for r in runs), key=lambda x: x[0]))
+        finally:
+            for r in runs:
+                r.close()
+        f.seek(0)
+        return f
+
+    @staticmethod
+    def _read_run(f):
+        for r in csv.reader(f):
+            yield int(r[3]), r
 
     def done(self, combo_index: int, n: int | None = None) -> Done:
         """The trials of a combination in the journal (one bit each; ``n``: the run's trials per combination)."""

@@ -46,10 +46,10 @@ from ..rundir.io import AtomicWriter, NoFile, fmt, remove_stale_tmp
 from ..rundir.lock import RunLock
 from ..rundir.meta import RunMeta
 from ..rundir.schema import FRAME_COLUMNS, HISTORY_COLUMNS, SUMMARY_COLUMNS, TRIAL_COLUMNS
-from ..rundir.stats import summarize
+from ..rundir.stats import Summary
 from . import executors
 from .config import RunConfig, load_plugins
-from .journal import JOURNAL, Journal
+from .journal import JOURNAL, SORT_ROWS, Journal
 from .machine import git_commit, machine, versions
 from .plan import Combo, Units, plan
 from .progress import Progress
@@ -227,10 +227,14 @@ def _session(cfg, out: Path, resume: bool, progress: bool, executor, combos, met
     return remaining
 
 
-def finalize(out: Path, cfg: RunConfig, combos: list[Combo], journal: Journal) -> None:
-    """Write trials.csv, summary.csv, histories.csv and frames.csv from the journal, sorted, atomically."""
+def finalize(out: Path, cfg: RunConfig, combos: list[Combo], journal: Journal, hold: int = SORT_ROWS) -> None:
+    """Write trials.csv, summary.csv, histories.csv and frames.csv from the journal, sorted, atomically.
+
+    Memory is bounded whatever n: a combination's trials are sorted in runs of ``hold`` rows (merged from
+    temporary files of the journal) and its summary is exact with at most ``hold`` values of a column in
+    memory (:class:`harness.rundir.stats.Summary`).
+    """
     want_frames = "trajectory" in cfg.suites
-    ntr = len(TRIAL_COLUMNS)
     with AtomicWriter(out / "trials.csv") as ft, AtomicWriter(out / "summary.csv") as fs, \
             AtomicWriter(out / "histories.csv") as fh, \
             (AtomicWriter(out / "frames.csv") if want_frames else NoFile()) as ff:
@@ -242,15 +246,23 @@ def finalize(out: Path, cfg: RunConfig, combos: list[Combo], journal: Journal) -
         if wf:
             wf.writerow(FRAME_COLUMNS)
         for c in combos:
-            by_trial: dict[int, list[str]] = {}
-            for r in journal.rows(c.index, "trials", ntr):
-                by_trial.setdefault(int(r[3]), r)
-            missing = [i for i in range(cfg.n) if i not in by_trial]
-            if missing:
-                raise RunError(f"run incomplete: {c.robot} {c.solver} {c.suite} lacks trials {missing[:5]}")
-            rows = [by_trial[i] for i in range(cfg.n)]
-            wt.writerows(rows)
-            s = summarize([dict(zip(TRIAL_COLUMNS, r)) for r in rows])
+            summary = Summary(journal.dir, hold)
+            try:
+                missing: list[int] = []
+                expect = 0
+                for r in journal.sorted_trials(c.index, cfg.n, hold):
+                    i = int(r[3])
+                    if i > expect and len(missing) < 5:  # the first few missing indices, for the message
+                        missing += range(expect, i)[:5 - len(missing)]
+                    expect = i + 1
+                    wt.writerow(r)
+                    summary.add(dict(zip(TRIAL_COLUMNS, r)))
+                missing += range(expect, cfg.n)[:max(0, 5 - len(missing))]
+                if missing:
+                    raise RunError(f"run incomplete: {c.robot} {c.solver} {c.suite} lacks trials {missing[:5]}")
+                s = summary.result()
+            finally:
+                summary.close()
             ws.writerow([fmt(s[k]) for k in SUMMARY_COLUMNS])
             for kind, w, ncols in (("hist", wh, len(HISTORY_COLUMNS)), ("frames", wf, len(FRAME_COLUMNS))):
                 if w is None:

@@ -60,53 +60,214 @@ def paired_floor_ratio(base: dict[int, float], new: dict[int, float], block: int
     return ratios[m // 2] if m % 2 else 0.5 * (ratios[m // 2 - 1] + ratios[m // 2])
 
 
-def _floats(rows, col) -> np.ndarray:
-    return np.array([float(r[col]) for r in rows if r[col] != ""], dtype=float)
+HOLD_VALUES = 1 << 15  # values of a column held in memory; beyond, they go to a temporary file in chunks
+_SIGN = np.uint64(1 << 63)
+_DIGIT_BITS = 16  # a radix-select pass settles 16 bits of the 64 of a float's key
 
 
-def _median(a):
-    return float(np.median(a)) if a.size else None
+def _keys(a: np.ndarray) -> np.ndarray:
+    """float64 -> uint64 keys in the same order (negative floats flipped, positive ones with the sign bit set)."""
+    u = a.view(np.uint64)
+    return np.where(u >> np.uint64(63), ~u, u | _SIGN)
 
 
-def _p95(a):
-    return float(np.percentile(a, 95)) if a.size else None
+def _value(key: int) -> float:
+    u = key & ~(1 << 63) if key >> 63 else ~key & ((1 << 64) - 1)
+    return float(np.array([u], dtype=np.uint64).view(np.float64)[0])
 
 
-def _p99(a):
-    return float(np.percentile(a, 99)) if a.size else None
+def order_statistics(chunks, ranks) -> dict[int, float]:
+    """The values at 0-based ``ranks`` of the sorted concatenation of the float64 arrays that ``chunks()``
+    yields (NaN-free), exactly, holding one chunk at a time: a most-significant-digit radix select on the
+    floats' order-preserving 64-bit keys, one pass over the chunks per 16 bits (four passes)."""
+    todo = {r: (0, r) for r in set(ranks)}  # rank -> (key prefix settled so far, its rank among that prefix)
+    for p in range(64 // _DIGIT_BITS):
+        shift = np.uint64(64 - _DIGIT_BITS * (p + 1))
+        hists = {prefix: np.zeros(1 << _DIGIT_BITS, dtype=np.int64) for prefix, _ in todo.values()}
+        for a in chunks():
+            k = _keys(np.ascontiguousarray(a, dtype=np.float64))
+            top = k >> (shift + np.uint64(_DIGIT_BITS)) if p else None
+            for prefix, hist in hists.items():
+                sel = k if p == 0 else k[top == np.uint64(prefix)]
+                hist += np.bincount(((sel >> shift) & np.uint64((1 << _DIGIT_BITS) - 1)).astype(np.intp),
+                                    minlength=1 << _DIGIT_BITS)
+        for r, (prefix, rank) in todo.items():
+            cum = np.cumsum(hists[prefix])
+            d = int(np.searchsorted(cum, rank, side="right"))
+            todo[r] = ((prefix << _DIGIT_BITS) | d, rank - (int(cum[d - 1]) if d else 0))
+    return {r: _value(key) for r, (key, _) in todo.items()}
 
 
-def summarize(rows: list[dict]) -> dict:
+class Column:
+    """The values of one trials.csv column of a combination, for its exact median and percentiles in bounded
+    memory: up to ``hold`` values in memory, the rest in a temporary file in ``spill_dir``.
+
+    The results are numpy's (``np.median``, ``np.percentile`` with linear interpolation) over all the values;
+    any NaN makes them NaN, as in numpy. With more than ``hold`` values the two order statistics around each
+    quantile are found by :func:`order_statistics` and interpolated as numpy does.
+    """
+
+    def __init__(self, spill_dir=None, hold: int = HOLD_VALUES):
+        self.hold = max(1, hold)
+        self.spill_dir = spill_dir
+        self.buf: list[float] = []
+        self.file = None
+        self.m = 0  # values stored (NaN excluded)
+        self.nan = False
+
+    def add(self, v: float) -> None:
+        if v != v:
+            self.nan = True
+            return
+        self.buf.append(v)
+        self.m += 1
+        if len(self.buf) >= self.hold:
+            if self.file is None:
+                import tempfile
+
+                self.file = tempfile.TemporaryFile(prefix=".summary-", dir=self.spill_dir)
+            np.asarray(self.buf, dtype=np.float64).tofile(self.file)
+            self.buf.clear()
+
+    def close(self) -> None:
+        if self.file is not None:
+            self.file.close()
+            self.file = None
+
+    def _chunks(self):
+        if self.file is not None:
+            self.file.flush()
+            self.file.seek(0)
+            while True:
+                a = np.fromfile(self.file, dtype=np.float64, count=self.hold)
+                if not a.size:
+                    break
+                yield a
+        if self.buf:
+            yield np.asarray(self.buf, dtype=np.float64)
+
+    def _stats(self, ranks):
+        return order_statistics(self._chunks, ranks)
+
+    def median(self) -> float | None:
+        if not self.m:
+            return None if not self.nan else float("nan")
+        if self.nan:
+            return float("nan")
+        if self.file is None:
+            with np.errstate(invalid="ignore"):  # inf - inf is NaN, as it should be; no warning on stderr
+                return float(np.median(np.asarray(self.buf, dtype=np.float64)))
+        m = self.m
+        if m % 2:
+            return self._stats([m // 2])[m // 2]
+        v = self._stats([m // 2 - 1, m // 2])
+        return float((np.float64(v[m // 2 - 1]) + np.float64(v[m // 2])) / np.float64(2.0))
+
+    def percentile(self, q: float) -> float | None:
+        if not self.m:
+            return None if not self.nan else float("nan")
+        if self.nan:
+            return float("nan")
+        if self.file is None:
+            with np.errstate(invalid="ignore"):
+                return float(np.percentile(np.asarray(self.buf, dtype=np.float64), q))
+        m = self.m
+        virtual = (m - 1) * float(np.true_divide(q, 100))  # numpy's "linear" method, step by step
+        prev = math.floor(virtual)
+        nxt = prev + 1
+        if virtual >= m - 1:
+            prev = nxt = m - 1
+        gamma = virtual - prev
+        v = self._stats([prev, nxt])
+        a, b = v[prev], v[nxt]
+        diff = b - a
+        return float(b - diff * (1 - gamma)) if gamma >= 0.5 else float(a + diff * gamma)
+
+
+def _f(s: str) -> float | None:
+    return float(s) if s != "" else None
+
+
+class Summary:
+    """The summary row of one robot x solver x suite, built from its trials.csv rows one at a time in bounded
+    memory (see :func:`summarize` for what each value is).
+
+    Args:
+        spill_dir: where columns longer than ``hold`` values keep the rest (temporary files, removed by
+            :meth:`close`); None for the system's temporary directory.
+        hold: values per column held in memory.
+    """
+
+    MEDIAN = ("iterations", "searches", "time_s", "time_fail", "time_norm", "pos_err", "pos_err_excess", "rot_err")
+    P95 = ("time_s", "pos_err", "rot_err", "max_dq_norm", "max_dq_raw")
+    P99 = ("pos_err", "rot_err")
+
+    def __init__(self, spill_dir=None, hold: int = HOLD_VALUES):
+        names = set(self.MEDIAN) | set(self.P95)
+        self.cols = {c: Column(spill_dir, hold) for c in sorted(names)}
+        self.key = None
+        self.n = self.k = self.pose_ok = self.violations = 0
+
+    def add(self, row: dict) -> None:
+        """One trial's row (its trials.csv cells by column name, as strings)."""
+        if self.key is None:
+            self.key = (row["robot"], row["solver"], row["suite"])
+        self.n += 1
+        ok = row["success"] == "1"
+        self.k += ok
+        self.pose_ok += row["pose_ok"] == "1"
+        for c, col in self.cols.items():
+            v = _f(row["time_s" if c == "time_fail" else c])
+            if v is not None and (c != "time_fail" or not ok):
+                col.add(v)
+        lv = _f(row["limit_violation"])
+        if lv is not None and lv > LIMIT_TOL:
+            self.violations += 1
+
+    def close(self) -> None:
+        for col in self.cols.values():
+            col.close()
+
+    def result(self) -> dict:
+        if not self.n:
+            raise ValueError("summarize needs at least one trial")
+        n, k, c = self.n, self.k, self.cols
+        lo, hi = wilson(k, n)
+        return {
+            "robot": self.key[0], "solver": self.key[1], "suite": self.key[2], "n": n,
+            "success_rate": k / n, "success_ci_low": lo, "success_ci_high": hi,
+            "pose_ok_rate": self.pose_ok / n,
+            "iters_median": c["iterations"].median(),
+            "searches_median": c["searches"].median(),
+            "time_median_s": c["time_s"].median(),
+            "time_p95_s": c["time_s"].percentile(95),
+            "time_fail_median_s": c["time_fail"].median(),
+            "time_norm_median": c["time_norm"].median(),
+            "pos_err_median": c["pos_err"].median(), "pos_err_p95": c["pos_err"].percentile(95),
+            "pos_err_p99": c["pos_err"].percentile(99),
+            "pos_err_excess_median": c["pos_err_excess"].median(),
+            "rot_err_median": c["rot_err"].median(), "rot_err_p95": c["rot_err"].percentile(95),
+            "rot_err_p99": c["rot_err"].percentile(99),
+            "max_dq_norm_p95": c["max_dq_norm"].percentile(95),
+            "max_dq_raw_p95": c["max_dq_raw"].percentile(95),
+            "limit_violations": self.violations,
+        }
+
+
+def summarize(rows, spill_dir=None, hold: int = HOLD_VALUES) -> dict:
     """The summary row of one robot x solver x suite from its trials.csv rows (dicts of strings).
 
     success_rate = successes / n, where error and timeout trials count as failures (a success is
     the pose within tolerance and q inside the limits); pose_ok_rate the same for the pose alone;
-    the medians and percentiles are over the trials that have the value; time_fail_median_s is
-    the median time of the trials that did not succeed; limit_violations counts trials with
-    limit_violation > LIMIT_TOL.
+    the medians and percentiles (numpy's, linear interpolation) are over the trials that have the
+    value; time_fail_median_s is the median time of the trials that did not succeed;
+    limit_violations counts trials with limit_violation > LIMIT_TOL. Memory is bounded whatever the
+    number of rows (:class:`Summary`).
     """
-    if not rows:
-        raise ValueError("summarize needs at least one trial")
-    n = len(rows)
-    k = sum(1 for r in rows if r["success"] == "1")
-    lo, hi = wilson(k, n)
-    lv = _floats(rows, "limit_violation")
-    pos, rot = _floats(rows, "pos_err"), _floats(rows, "rot_err")
-    first = rows[0]
-    return {
-        "robot": first["robot"], "solver": first["solver"], "suite": first["suite"], "n": n,
-        "success_rate": k / n, "success_ci_low": lo, "success_ci_high": hi,
-        "pose_ok_rate": sum(1 for r in rows if r["pose_ok"] == "1") / n,
-        "iters_median": _median(_floats(rows, "iterations")),
-        "searches_median": _median(_floats(rows, "searches")),
-        "time_median_s": _median(_floats(rows, "time_s")),
-        "time_p95_s": _p95(_floats(rows, "time_s")),
-        "time_fail_median_s": _median(_floats([r for r in rows if r["success"] != "1"], "time_s")),
-        "time_norm_median": _median(_floats(rows, "time_norm")),
-        "pos_err_median": _median(pos), "pos_err_p95": _p95(pos), "pos_err_p99": _p99(pos),
-        "pos_err_excess_median": _median(_floats(rows, "pos_err_excess")),
-        "rot_err_median": _median(rot), "rot_err_p95": _p95(rot), "rot_err_p99": _p99(rot),
-        "max_dq_norm_p95": _p95(_floats(rows, "max_dq_norm")),
-        "max_dq_raw_p95": _p95(_floats(rows, "max_dq_raw")),
-        "limit_violations": int(np.sum(lv > LIMIT_TOL)),
-    }
+    acc = Summary(spill_dir, hold)
+    try:
+        for r in rows:
+            acc.add(r)
+        return acc.result()
+    finally:
+        acc.close()
