@@ -168,6 +168,130 @@ def test_units_hold_no_per_trial_state(tmp_path):
     assert 5 in d and 6 not in d and len(d) == 1 and len(d.bits) == 125_000
 
 
+def _random_trial_rows(n: int, seed: int = 0) -> list[dict]:
+    """trials.csv rows (strings) with NaNs, infinities, empty cells, ties and failures."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    special = {"max_dq_raw": ["nan", "inf", ""], "pos_err": ["inf", "", "0.0"], "rot_err": ["", "1e-300", "0.0"]}
+    rows = []
+    for i in range(n):
+        v = {c: "" for c in rundir.TRIAL_COLUMNS}
+        v.update(robot=ROBOT, solver="dls", suite="reachable", trial=str(i), seed=str(i), status="converged",
+                 success=str(int(rng.random() < 0.7)), pose_ok=str(int(rng.random() < 0.8)),
+                 iterations=str(int(rng.integers(1, 50))), searches=str(int(rng.integers(1, 4))))
+        for c in ("pos_err", "rot_err", "time_s", "time_per_iter_s", "time_norm", "max_dq_norm", "max_dq_raw",
+                  "pos_err_excess", "limit_violation"):
+            odd = special.get(c, ["", "0.0", "5e-324"])
+            v[c] = odd[int(rng.integers(len(odd)))] if rng.random() < 0.01 else repr(float(np.exp(rng.normal(-8, 3))))
+        rows.append(v)
+    if n > 4:
+        rows[3]["time_s"] = rows[4]["time_s"]  # a tie
+    return rows
+
+
+def _same(a: dict, b: dict) -> bool:
+    import math
+
+    return a.keys() == b.keys() and all(
+        x == y or (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y))
+        for x, y in zip(a.values(), b.values()))
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 400, 3001])
+def test_the_summary_in_bounded_memory_is_numpys(n):
+    """Columns held 7 values at a time (the rest in temporary files): every median and percentile is what
+    numpy gives over all the values, NaNs and infinities included."""
+    import numpy as np
+
+    from harness.rundir import stats
+
+    rows = _random_trial_rows(n, seed=n)
+    held = rundir.summarize(rows, hold=10**9)
+    spilled = rundir.summarize(rows, hold=7)
+    assert _same(held, spilled), (held, spilled)
+    times = np.array([float(r["time_s"]) for r in rows if r["time_s"] != ""])
+    assert held["time_p95_s"] == np.percentile(times, 95) or np.isnan(times).any()
+    rng = np.random.default_rng(n)
+    for a in (rng.normal(size=n), rng.integers(-2, 3, size=n).astype(float),
+              rng.choice([0.0, np.inf, -np.inf, 5e-324, 1.0], size=n)):
+        col = stats.Column(hold=3)
+        for x in a.tolist():
+            col.add(x)
+        with np.errstate(invalid="ignore"):  # inf - inf in numpy's interpolation
+            want = (np.median(a), np.percentile(a, 95), np.percentile(a, 99))
+        for got, want in zip((col.median(), col.percentile(95), col.percentile(99)), want):
+            assert got == want or (np.isnan(got) and np.isnan(want)), (got, want)
+        col.close()
+
+
+def _journal_of(out: Path, rows: list[dict], seed: int = 0) -> None:
+    """A journal of ``rows`` for combination 0, in shuffled order with some rows given twice."""
+    import random
+
+    d = out / journal.JOURNAL
+    d.mkdir(parents=True)
+    order = list(range(len(rows))) + list(range(0, len(rows), 97))
+    random.Random(seed).shuffle(order)
+    with open(d / "c00000.trials.csv", "w", newline="") as f:
+        for i in order:
+            f.write(journal.csv_line([rows[i][c] for c in rundir.TRIAL_COLUMNS] + [0, 0]))
+
+
+def _finalize_peak(tmp_path: Path, n: int) -> tuple[int, Path, list[dict]]:
+    rows = _random_trial_rows(n, seed=1)
+    out = tmp_path / f"n{n}"
+    _journal_of(out, rows)
+    cfg = config.RunConfig(robots=(ROBOT,), solvers=("dls",), suites=("reachable",), n=n)
+    j = journal.Journal(out)
+    tracemalloc.start()
+    loop.finalize(out, cfg, [plan.Combo(0, ROBOT, "dls", "reachable")], j, hold=500)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return peak, out, rows
+
+
+def test_finalize_memory_does_not_grow_with_n(tmp_path):
+    """The journal of 2,000 and of 20,000 trials (shuffled, some given twice), sorted 500 rows at a time:
+    the same peak memory; trials.csv is sorted with the first of each trial, summary.csv exact."""
+    small, _, _ = _finalize_peak(tmp_path, 2_000)
+    large, out, rows = _finalize_peak(tmp_path, 20_000)
+    assert large < 1.5 * small, (small, large)
+    got = list(csv.DictReader(open(out / "trials.csv")))
+    assert [r["trial"] for r in got] == [str(i) for i in range(20_000)]
+    assert got == [{c: r[c] for c in rundir.TRIAL_COLUMNS} for r in rows]
+    summary = next(csv.DictReader(open(out / "summary.csv")))
+    want = rundir.summarize(rows, hold=10**9)
+    assert summary == {k: rundir.fmt(want[k]) for k in rundir.SUMMARY_COLUMNS}
+    assert not [p for p in (out / journal.JOURNAL).iterdir() if p.name.startswith(".")]
+
+
+def test_a_run_of_a_billion_trials_stays_small_and_stops_with_the_resume_command(tmp_path):
+    """--n 10^9 under a 3 GB address-space limit: nothing per trial is allocated up front, the parent stays
+    below 400 MB resident while trials run, and Ctrl-C leaves a resumable run."""
+    import resource
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
+
+    out = tmp_path / "run"
+    p = subprocess.Popen([sys.executable, "-m", "harness.cli", *RUN[:-5], "--n", str(10**9), "--workers", "1",
+                          "--no-progress", "--out", str(out)], env=_env(), stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True, preexec_fn=limit)
+    try:
+        _wait_for(lambda: _journal_lines(out) >= 50, p, timeout=60)
+        rss = next(int(x.split()[1]) for x in open(f"/proc/{p.pid}/status") if x.startswith("VmHWM"))
+        os.killpg(p.pid, signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert p.returncode == 130, err
+    assert err.strip() == f"ikbench: interrupted; continue with: ikbench run --resume {out}"
+    assert rss < 400_000, rss  # [kB]
+    assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
+
+
 # --- refused at the command line ----------------------------------------------------------------
 
 RUN = ["run", "--robots", ROBOT, "--solvers", "dls", "--suites", "reachable", "--n", "2", "--workers", "1",
@@ -451,6 +575,21 @@ def test_sigterm_during_the_final_write_is_an_interruption_and_tmp_files_are_cle
     assert json.loads((out / "run.json").read_text())["status"] == "complete"
 
 
+@pytest.mark.parametrize("delay", [0.05, 0.2, 0.5, 1.0, 2.0])
+def test_ctrl_c_in_the_first_seconds_is_one_line_and_130(tmp_path, delay):
+    """Ctrl-C (to the process group, as a terminal sends it) while ikbench imports, starts its workers or runs:
+    one line, exit 130, no traceback from ikbench or its worker processes."""
+    out = tmp_path / "run"
+    p = _popen(*SLOW, "--n", "200", "--out", out)
+    time.sleep(delay)
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err, err
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert len(lines) == 1 and lines[0].startswith("ikbench: interrupted"), err
+
+
 def test_a_full_disk_mid_run_marks_run_json_failed_with_the_reason(tmpfs):
     fs = tmpfs("200k")
     out = fs.path / "run"
@@ -563,6 +702,25 @@ def test_ctrl_c_during_a_hung_connect_advises_no_resume(tmp_path):
     assert "--resume" not in err and "Traceback" not in err, err
 
 
+def test_ctrl_c_of_a_run_on_the_own_local_cluster_prints_no_worker_traceback(tmp_path):
+    """The terminal's SIGINT reaches the Dask worker processes too: they leave it to ikbench, which says how to
+    continue in one line."""
+    pytest.importorskip("distributed")
+    out = tmp_path / "run"
+    p = _popen(*SLOW[:-3], "--workers", "2", "--executor", "dask", "--no-progress", "--n", "2000", "--out", out)
+    try:
+        _wait_for(lambda: _journal_lines(out) >= 2, p, timeout=60)
+        os.killpg(p.pid, signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err, err
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert lines == [f"ikbench: interrupted; continue with: ikbench run --resume {out}"], err
+
+
 # --- a solver's own output --------------------------------------------------------------------
 
 CHATTY = '''import sys
@@ -585,14 +743,18 @@ REGISTRY.setdefault("chatty", Chatty)
 '''
 
 
+@pytest.mark.parametrize("executor", ["local", "dask"])
 @pytest.mark.parametrize("closed_pipe", [False, True])
-def test_a_solvers_prints_go_to_a_log_in_the_run_directory(tmp_path, closed_pipe):
+def test_a_solvers_prints_go_to_a_log_in_the_run_directory(tmp_path, closed_pipe, executor):
+    """Not to ikbench's standard output or error, on either executor; a closed stdout costs no trial."""
+    if executor == "dask":
+        pytest.importorskip("distributed")
     (tmp_path / "chatty_plugin.py").write_text(CHATTY)
     env = _env(IKBENCH_PLUGINS="chatty_plugin")
     env["PYTHONPATH"] += os.pathsep + str(tmp_path)
     out = tmp_path / "run"
     args = [sys.executable, "-m", "harness.cli", "run", "--robots", ROBOT, "--solvers", "chatty", "--suites",
-            "reachable", "--n", "3", "--workers", "1", "--no-progress", "--out", str(out)]
+            "reachable", "--n", "3", "--workers", "1", "--no-progress", "--out", str(out), "--executor", executor]
     if closed_pipe:
         rfd, wfd = os.pipe()
         os.close(rfd)
@@ -611,18 +773,22 @@ def test_a_solvers_prints_go_to_a_log_in_the_run_directory(tmp_path, closed_pipe
 
 
 EXITS = '''import os
+import signal
+
 from solvers.base import REGISTRY
 from solvers.jacobian import DLS
 
 
 class ExitsSolver(DLS):
     name = "exits"
-    description = "test: os._exit(1) on seeds divisible by 4"
+    description = "test: os._exit(1) on seeds 0 mod 8, a segfault on seeds 1 mod 8"
     family = "test-fault"
 
     def solve(self, kin, target, q0, *args, seed=None, **kwargs):
-        if seed is not None and seed % 4 == 0:
+        if seed is not None and seed % 8 == 0:
             os._exit(1)
+        if seed is not None and seed % 8 == 1:
+            os.kill(os.getpid(), signal.SIGSEGV)
         return super().solve(kin, target, q0, *args, seed=seed, **kwargs)
 
 
@@ -630,19 +796,50 @@ REGISTRY.setdefault("exits", ExitsSolver)
 '''
 
 
-def test_a_solver_that_exits_its_worker_on_the_own_local_cluster_does_not_stall(tmp_path):
-    """os._exit in a solve on ikbench's own LocalCluster: the run finishes, the hit trials are error rows."""
+def test_a_solver_that_kills_its_worker_on_the_own_local_cluster_does_not_stall(tmp_path):
+    """os._exit and a segfault in solves on ikbench's own LocalCluster (two worker processes, 24 trials of two
+    robots x two solvers): the run finishes, the hit trials are error rows, every other trial ran."""
     pytest.importorskip("distributed")
     (tmp_path / "exits_plugin.py").write_text(EXITS)
     env = _env(IKBENCH_PLUGINS="exits_plugin")
     env["PYTHONPATH"] += os.pathsep + str(tmp_path)
     out = tmp_path / "run"
+    t0 = time.monotonic()
     r = subprocess.run([sys.executable, "-m", "harness.cli", "run", "--executor", "dask", "--workers", "2", "--robots",
-                        ROBOT, "--solvers", "exits", "--suites", "reachable", "--n", "6", "--seed", "1", "--out",
-                        str(out), "--no-progress"], capture_output=True, text=True, env=env, timeout=240)
+                        "planar2,planar3", "--solvers", "exits,dls", "--suites", "reachable", "--n", "6", "--seed", "2",
+                        "--protocol", "single", "--out", str(out), "--no-progress"], capture_output=True, text=True,
+                       env=env, timeout=120)
+    took = time.monotonic() - t0
     assert r.returncode == 0, r.stderr
     assert "Traceback" not in r.stderr
     rows = list(csv.DictReader(open(out / "trials.csv")))
-    hit = [x for x in rows if int(x["seed"]) % 4 == 0]
-    assert hit and all(x["status"] == "error" and "worker process died" in x["error"] for x in hit)
-    assert len(rows) == 6
+    assert len(rows) == 24
+    exits = [x for x in rows if x["solver"] == "exits"]
+    hit = [x for x in exits if int(x["seed"]) % 8 in (0, 1)]
+    assert len(hit) >= 2, [x["seed"] for x in exits]
+    for x in rows:
+        if x in hit:
+            assert x["status"] == "error" and "worker process died" in x["error"], x
+        else:
+            assert x["status"] != "error", x
+    assert took < 60, took
+
+
+def test_a_local_cluster_without_workers_stops_the_run_with_the_resume_command(tmp_path, monkeypatch):
+    """Should our LocalCluster lose every worker for good, the run stops with one line, not a wait for ever."""
+    import threading
+    from types import SimpleNamespace
+
+    from harness.run.executors import dask as dask_exec
+    from robots.errors import RunError
+
+    monkeypatch.setattr(dask_exec, "WORKERLESS_LIMIT", 0.3)
+    ex = dask_exec.DaskExecutor.__new__(dask_exec.DaskExecutor)
+    ex.cluster = SimpleNamespace(scheduler_info={"workers": {}})
+    waiting = SimpleNamespace(is_empty=lambda: False, has_ready=lambda: False, thread_condition=threading.Condition())
+    session = SimpleNamespace(meta_path=tmp_path / "run" / "run.json")
+    t0 = time.monotonic()
+    resume = f"continue with: ikbench run --resume {tmp_path / 'run'}$"
+    with pytest.raises(RunError, match=f"no worker for 0.3 s .*{resume}"):
+        next(ex._completed(waiting, session))
+    assert time.monotonic() - t0 < 5

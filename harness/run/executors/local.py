@@ -30,9 +30,6 @@ STOP_GRACE = 2.0  # [s] for the workers to exit at the end before they are kille
 START_FAILURES = 3  # worker processes that die before they are ready, in a row, before the run gives up
 
 
-SOLVER_OUTPUT = "solver-output.log"  # in the run directory: what solvers print in the worker processes
-
-
 def _redirect_output(log_path: str | None) -> None:
     """Send this process's stdout and stderr (a solver's prints) to ``log_path``, not to ikbench's output."""
     if not log_path:
@@ -51,6 +48,21 @@ def _redirect_output(log_path: str | None) -> None:
     os.close(fd)
     sys.stdout = open(1, "w", buffering=1, closefd=False)
     sys.stderr = open(2, "w", buffering=1, closefd=False)
+
+
+def _start_ignoring_sigint(proc) -> None:
+    """Start ``proc`` with Ctrl-C ignored from its first instruction (the disposition is inherited): the parent
+    handles it, and a worker still importing would print a KeyboardInterrupt traceback."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        proc.start()
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        proc.start()
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def _worker_main(conn, cfg_dict: dict, modules: list[str], log_path: str | None = None) -> None:
@@ -106,7 +118,7 @@ class _Worker:
         parent, child = ctx.Pipe(duplex=True)
         self.proc = ctx.Process(target=_worker_main, args=(child, cfg_dict, modules, log_path), daemon=True,
                                 name=f"ikbench-worker-{wid}")
-        self.proc.start()
+        _start_ignoring_sigint(self.proc)
         child.close()
         self.conn = parent
         self.wid = wid
@@ -149,7 +161,7 @@ class LocalExecutor:
 
         def spawn():
             nonlocal next_wid
-            workers.append(_Worker(ctx, cfg_dict, s.modules, next_wid, str(s.meta_path.parent / SOLVER_OUTPUT)))
+            workers.append(_Worker(ctx, cfg_dict, s.modules, next_wid, str(s.output_log)))
             next_wid += 1
 
         def lose_current(w: _Worker, text: str, status: str, requeue: bool = True):
@@ -254,7 +266,7 @@ class LocalExecutor:
                 w.proc.join(max(0.0, deadline - time.monotonic()))
                 if w.proc.is_alive():
                     w.kill()
-            log = s.meta_path.parent / SOLVER_OUTPUT
+            log = s.output_log
             try:
                 if log.stat().st_size == 0:  # no solver printed anything: no file
                     log.unlink()

@@ -1,0 +1,68 @@
+"""The headline peers table: a Markdown table per run directory, from its trials.csv.
+
+Usage (from the repository root)::
+
+    python tests/benchmarks/peers_table.py RUN_DIR [RUN_DIR ...]
+
+Per robot x solver of each run (every suite of it): n, success inside the limits with its 95 %
+Wilson interval, the pose-only rate, the median searches, and the median, p95 and p99 time per
+solve (a trial's time is the solver's calls over its searches). Rows sorted by robot, then
+success. The header line names the run's protocol, tolerances, seed and n, from run.json.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import sys
+from collections import defaultdict
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+
+from harness.rundir.stats import wilson  # noqa: E402
+
+
+def _ms(x: float) -> str:
+    return f"{x * 1e3:.3g}"
+
+
+def table(run_dir: str) -> str:
+    meta = json.load(open(os.path.join(run_dir, "run.json")))
+    args = meta["args"]
+    groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    with open(os.path.join(run_dir, "trials.csv"), newline="") as f:
+        for r in csv.DictReader(f):
+            groups[(r["robot"], r["solver"])].append(r)
+    prot = meta.get("protocol", {})
+    how = prot.get("name", args.get("protocol"))
+    if how == "searches":
+        how += f" ({prot.get('searches')} per target)"
+    elif how == "time":
+        how += f" ({prot.get('budget_ms')} ms per target)"
+    lines = [f"protocol {how}; tolerances {args['tol_pos']:g} m, {args['tol_rot']:g} rad; seed {args['seed']}; "
+             f"start {args['start']}; n {args['n']} per arm; suites {', '.join(args['suites'])}", "",
+             "| arm | solver | n | success (95% CI) | pose only | searches | median ms | p95 ms | p99 ms |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    rows = []
+    for (robot, solver), rs in groups.items():
+        n = len(rs)
+        k = sum(r["success"] == "1" for r in rs)
+        lo, hi = wilson(k, n)
+        pose = sum(r["pose_ok"] == "1" for r in rs) / n
+        t = np.array([float(r["time_s"]) for r in rs if r["time_s"] != ""])
+        s = np.array([float(r["searches"]) for r in rs if r["searches"] != ""])
+        rows.append((robot, -k / n, solver, f"| {robot} | {solver} | {n} | {100 * k / n:.2f}% ({100 * lo:.2f}-{100 * hi:.2f}) "
+                     f"| {100 * pose:.1f}% | {np.median(s):.0f} | {_ms(np.median(t))} | {_ms(np.percentile(t, 95))} "
+                     f"| {_ms(np.percentile(t, 99))} |"))
+    lines += [r[-1] for r in sorted(rows)]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) < 2:
+        print("usage: python tests/benchmarks/peers_table.py RUN_DIR [RUN_DIR ...]", file=sys.stderr)
+        sys.exit(2)
+    print("\n\n".join(table(d) for d in sys.argv[1:]))
