@@ -195,11 +195,11 @@ def test_bad_env_arguments_raise_project_errors():
 
 
 def test_readme_gymnasium_example_runs(capsys):
-    """The README's Gymnasium example runs as written and reaches the target."""
+    """The README's Gymnasium example runs as written and tracks its path."""
     from pathlib import Path
 
     text = (Path(__file__).resolve().parent.parent / "README.md").read_text()
-    block = text.split("The reach task is a Gymnasium environment:", 1)[1].split("```python", 1)[1].split("```", 1)[0]
+    block = text.split("The environment by itself:", 1)[1].split("```python", 1)[1].split("```", 1)[0]
     exec(compile(block, "README.md", "exec"), {})
     out = capsys.readouterr().out
     assert "'success': True" in out

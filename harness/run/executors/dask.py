@@ -397,8 +397,10 @@ class DaskExecutor:
 
             self._config = dask.config.set(LOCAL_CONFIG)  # restored by close()
             try:
+                # Its scheduler and nannies log a worker that a solver killed (a closed stream, with a
+                # traceback) at ERROR; the run records that trial as an error row of its own.
                 self.cluster = distributed.LocalCluster(n_workers=cfg.workers, threads_per_worker=1, processes=True,
-                                                        dashboard_address=":0", silence_logs=logging.ERROR,
+                                                        dashboard_address=":0", silence_logs=logging.CRITICAL,
                                                         preload=[__name__])  # dask_setup, in every worker
             except BaseException:
                 self._config.__exit__(None, None, None)
