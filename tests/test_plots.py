@@ -81,7 +81,8 @@ def test_plot_writes_each_figure_as_a_png_of_the_expected_size(run_dir, plotted)
     n_solvers = len(SOLVERS)
     grids = {  # file -> (rows, columns, legend entries)
         "convergence.png": (2, len(ROBOTS), n_solvers + 1),
-        "speed_success.png": (len([s for s in SUITES if s != "unreachable"]), len(ROBOTS), n_solvers),
+        "speed_success.png": (len([s for s in SUITES if s in ("reachable", "near-singular", "trajectory")]),
+                              len(ROBOTS), n_solvers),  # neither unreachable nor the sim suites
         "singularity.png": (2, len(ROBOTS), n_solvers),
     }
     for name, grid in grids.items():

@@ -53,7 +53,9 @@ PANEL_W, PANEL_H = 4.2, 3.4  # [in] one panel
 BAND_ALPHA = 0.12  # opacity of an interquartile band
 ITER_LINEAR = 10  # iterations drawn on a linear scale before the log part of the x axis
 CONVERGENCE_SUITE = "reachable"  # histories of this suite, when it is in the run
-NO_SPEED_SUITES = ("unreachable",)  # suites where success is not the point of the comparison
+# suites where success per solve is not the point of the comparison (the sim suites' compute is per
+# control period, in their own table and figures)
+NO_SPEED_SUITES = ("unreachable", "sim-reach", "sim-path", "sim-singular")
 
 
 def _pyplot():
@@ -333,13 +335,17 @@ def convergence_figure(run: RunData) -> Figure:
 def speed_success_figure(run: RunData) -> Figure:
     """Median time per solve (log x) against success rate with its Wilson interval, per solver.
 
-    One panel per robot (columns) and suite (rows; the unreachable suite is left out, since
-    success there is not expected). A trajectory trial's time is divided by its number of frames,
+    One panel per robot (columns) and point suite (rows; the unreachable suite is left out, since
+    success there is not expected, and the sim suites, timed per control period). A trajectory trial's time is divided by its number of frames,
     so every panel shows the time of one solve. The solvers towards the top left are the Pareto
     front.
     """
     s = run.summary
-    suites = [x for x in ordered_suites(s["suite"]) if x not in NO_SPEED_SUITES] or ordered_suites(s["suite"])
+    suites = ([x for x in ordered_suites(s["suite"]) if x not in NO_SPEED_SUITES]
+              or [x for x in ordered_suites(s["suite"]) if x == "unreachable"])
+    if not suites:
+        raise RunError(f"no point suites in {str(run.dir)!r}; the speed figure is of solves (the sim suites' compute "
+                       "per control period is in their table)")
     robots_ = run.robots
     colours = solver_colours(run.solvers)
     fig, axes = _grid(len(suites), len(robots_), len(run.solvers), sharey=True)
@@ -506,8 +512,8 @@ def _trial_kinds(run: RunData, suite: str) -> dict[str, str]:
     out = {}
     for robot in run.robots:
         try:
-            from ..reports.animate import run_robot
             from ..task import suites as _suites
+            from .animate import run_robot
 
             r = run_robot(run, robot)
             out[robot] = _suites.trial(suite, r, 0, int(run.meta.arg("seed", 0))).kind

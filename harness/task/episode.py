@@ -264,9 +264,8 @@ def run_episode(env, solver, seed=None, options=None, max_step=None, *, servo=No
         ep.pos_err, ep.rot_err = float(info["pos_err"]), float(info["rot_err"])
         if not ep.status:
             ep.status = "converged" if ep.success else "max_steps"
-    ep.frames_reached = env.frame + (1 if ep.success and not ep.timed_path else 0)
-    if ep.timed_path:
-        ep.frames_reached = env.frame if ep.success else int(info.get("track_frame", env.frame))
+    # targets reached (a point or the trajectory suite), or frames tracked in the band (a timed path)
+    ep.frames_reached = env.frame + 1 if ep.success else env.frame
     if detail:
         return ep
     return {"steps": ep.steps, "success": ep.success, "pos_err": ep.pos_err, "rot_err": ep.rot_err,

@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from robots.spatial import Pose, matrix_to_quat, quat_to_matrix, slerp
+from robots.spatial import Pose, matrix_to_quat, quat_to_matrix, slerp, so3_log
 
 from .physics import CONTROL_DT
 
@@ -76,17 +76,13 @@ def profile(duration: float) -> np.ndarray:
 # --- shapes ------------------------------------------------------------------------------------
 
 def shape_points(shape: str, size: float, samples: int = 2001) -> np.ndarray:
-    """(samples, 2) points of a closed or open planar shape starting at (0, 0), extent ``size``."""
+    """(samples, 2) points of a smooth planar shape (circle, figure eight, writing) starting at (0, 0),
+    extent ``size`` (the square is drawn side by side: :func:`shape_path`)."""
     u = np.linspace(0.0, 1.0, samples)
     a = 2.0 * math.pi * u
     if shape == "circle":
         r = size / 2
         xy = np.stack([r * (np.cos(a) - 1.0), r * np.sin(a)], axis=1)
-    elif shape == "square":
-        corners = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0, 0]], dtype=float) * size
-        k = np.minimum((u * 4).astype(int), 3)
-        f = (u * 4 - k)[:, None]
-        xy = corners[k] + f * (corners[k + 1] - corners[k])
     elif shape == "figure-eight":
         r = size / 2
         xy = np.stack([r * np.sin(a), r * np.sin(2 * a) / 2], axis=1)
@@ -156,8 +152,6 @@ def follow(kin, frames, q0, lo, hi, damping: float = 1e-3, iters: int = 30):
     path = [q.copy()]
     worst, manip = 0.0, kin.manipulability(q)
     e6 = np.zeros(6)
-    from robots.spatial import so3_log
-
     for f in frames[1:]:
         for _ in range(iters):
             p, R, J = kin.fk_jacobian(q)
@@ -206,7 +200,7 @@ def sim_path(robot, kin, consts, rng, index: int):
             continue
         frames = shape_path(robot, shape, p0, R0, size, min(PATH_SPEED * reach, PATH_SPEED_MAX), center)
         if feasible(robot, kin, frames, q, median):
-            return frames, q, f"{shape} {size * 100:.1f} cm" if reach < 50 else f"{shape} {size:.3g}"
+            return frames, q, f"{shape} {size * 100:.1f} cm"
     raise RuntimeError(f"no feasible {shape} path found for {robot.name} in {3 * PATH_TRIES} tries")
 
 

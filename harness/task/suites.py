@@ -385,14 +385,8 @@ def is_timed_path(name: str) -> bool:
 
 
 def n_solves(name: str) -> int:
-    """Solves per trial: the number of frames for ``trajectory``, the step budget for ``sim-reach``,
-    about the number of control periods of a path for the timed paths, else 1."""
+    """Solves per trial: the number of frames for ``trajectory``, else 1 (a sim episode makes one per
+    control period, as many as it takes: its ``steps``)."""
     if name == "trajectory":
         return 1 + (TRAJ_KEYFRAMES - 1) * TRAJ_FRAMES_PER_SEGMENT
-    if name == "sim-reach":
-        from .paths import SIM_REACH_STEPS
-
-        return SIM_REACH_STEPS
-    if is_timed_path(name):
-        return 100
     return 1
