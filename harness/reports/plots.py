@@ -464,6 +464,16 @@ def _sim_frames(run: RunData, suite: str) -> pd.DataFrame:
 SIM_SPEED_FLOOR = 1e-3  # joint speeds below this fraction of the limit are drawn at it
 
 
+def _time_panel(ax, title: str, ylabel: str | None):
+    """A panel of a quantity against simulated time: its title, axis labels and grid."""
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel("time [s]")
+    if ylabel:
+        ax.set_ylabel(ylabel)
+    ax.grid(True, which="major", alpha=0.3)
+    return ax
+
+
 def sim_singular_figure(run: RunData) -> Figure:
     """Joint speed asked for (left) and moved at (right) against time through the first singular
     crossing of each robot, per solver, log y, with the velocity limit at 1 and the manipulability
@@ -479,12 +489,8 @@ def sim_singular_figure(run: RunData) -> Figure:
         g = f[f["robot"] == robot]
         vals = np.concatenate([g["qd_demand"].to_numpy(float), g["qd"].to_numpy(float)])
         for c, (col, what) in enumerate((("qd_demand", "asked for"), ("qd", "moved at"))):
-            ax = axes[r, c]
-            ax.set_title(f"{robot}, {kinds.get(robot, 'crossing')} crossing: speed {what}", fontsize=9)
-            ax.set_xlabel("time [s]")
-            if c == 0:
-                ax.set_ylabel("largest |q̇ⱼ| / q̇ⱼ,max")
-            ax.grid(True, which="major", alpha=0.3)
+            ax = _time_panel(axes[r, c], f"{robot}, {kinds.get(robot, 'crossing')} crossing: speed {what}",
+                             "largest |q̇ⱼ| / q̇ⱼ,max" if c == 0 else None)
             shown = vals[np.isfinite(vals) & (vals >= SIM_SPEED_FLOOR)]
             _log_axis(ax, "y", np.append(shown, [1.0, SIM_SPEED_FLOOR]))
             ax.axhline(1.0, color="k", lw=0.8, ls="--")
@@ -535,12 +541,8 @@ def sim_path_figure(run: RunData) -> Figure:
     for r, robot in enumerate(robots_):
         g = f[f["robot"] == robot]
         for c, t in enumerate(trials):
-            ax = axes[r, c]
-            ax.set_title(f"{robot}, {PATH_SHAPES[int(t) % len(PATH_SHAPES)]} (episode {t})", fontsize=9)
-            ax.set_xlabel("time [s]")
-            if c == 0:
-                ax.set_ylabel("tracking error [m]")
-            ax.grid(True, which="major", alpha=0.3)
+            ax = _time_panel(axes[r, c], f"{robot}, {PATH_SHAPES[int(t) % len(PATH_SHAPES)]} (episode {t})",
+                             "tracking error [m]" if c == 0 else None)
             gt = g[g["trial"] == t]
             _log_axis(ax, "y", np.append(gt["pos_err"].to_numpy(float), TRACK_BAND[0]))
             ax.axhline(TRACK_BAND[0], color="k", lw=0.8, ls="--")
