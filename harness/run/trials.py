@@ -43,6 +43,7 @@ class Context:
         self.solver = None
         self.tick = no_tick  # called before every solve: a watchdog's hard time limit counts from it
         self._searcher = None
+        self._envs = {}  # suite -> the reach environment of a sim suite, reused across its episodes
         try:
             self.solver = solver.make()
         except Exception as e:
@@ -52,6 +53,16 @@ class Context:
         if self._searcher is None:
             self._searcher = Searcher(self.solver, self.kin, self.checker, cfg, lambda: self.tick())
         return self._searcher
+
+    def sim_env(self, suite: str, cfg: RunConfig):
+        """The reach environment of sim suite ``suite`` in the run's mode and tolerances, made once."""
+        if suite not in self._envs:
+            from ..task.env import ReachEnv
+            from ..task.paths import SIM_REACH_STEPS
+
+            self._envs[suite] = ReachEnv(self.robot, suite, mode=cfg.sim, tol_pos=cfg.tol_pos, tol_rot=cfg.tol_rot,
+                                         max_steps=SIM_REACH_STEPS if suite == "sim-reach" else None, start=cfg.start)
+        return self._envs[suite]
 
 
 @dataclass(frozen=True)
@@ -263,18 +274,6 @@ def run_trajectory_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floo
     return row, [], frows
 
 
-def _sim_env(ctx: Context, suite: str, cfg: RunConfig):
-    """The worker's reach environment of a sim suite (one per suite, reused across episodes)."""
-    envs = ctx.__dict__.setdefault("_envs", {})
-    if suite not in envs:
-        from ..task.env import ReachEnv
-        from ..task.paths import SIM_REACH_STEPS
-
-        envs[suite] = ReachEnv(ctx.robot, suite, mode=cfg.sim, tol_pos=cfg.tol_pos, tol_rot=cfg.tol_rot,
-                               max_steps=SIM_REACH_STEPS if suite == "sim-reach" else None, start=cfg.start)
-    return envs[suite]
-
-
 def run_sim_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: float):
     """An episode of the reach task in simulation (``harness.task.episode``): one row, and one
     frames.csv row per control period for the first ``SIM_FRAME_TRIALS`` episodes.
@@ -293,7 +292,7 @@ def run_sim_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: fl
     """
     from ..task.episode import Servo, run_episode
 
-    env = _sim_env(ctx, combo.suite, cfg)
+    env = ctx.sim_env(combo.suite, cfg)
     single, cap = ctx.searcher(cfg).single
 
     def timer(call):
