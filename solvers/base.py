@@ -18,6 +18,8 @@ from robots.errors import InputError, UnknownNameError
 from robots.spatial import Pose
 
 STATUSES = ("converged", "max_iters", "singular", "unreachable", "error", "timeout")
+_new = object.__new__
+_setattr = object.__setattr__
 
 
 @dataclass(frozen=True)
@@ -59,6 +61,19 @@ class IKResult:
     def __post_init__(self):
         if self.status not in STATUSES:
             raise ValueError(f"status {self.status!r} not in {STATUSES}")
+
+    @classmethod
+    def of(cls, q, success, iterations, pos_err, rot_err, status, history=None, restarts=0, message="",
+           solutions=None) -> "IKResult":
+        """The result from fields a solver has already checked: ``status`` one of ``STATUSES``, plain
+        Python scalars. Equal to the constructor's, at a third of its cost, which on a compiled
+        solve of a few microseconds is a large share of what a caller waits for."""
+        r = _new(cls)
+        _setattr(r, "__dict__", {"q": q, "success": success, "iterations": iterations, "pos_err": pos_err,
+                                 "rot_err": rot_err, "status": status, "history": history,
+                                 "restarts": restarts, "message": message, "max_dq_raw": None,
+                                 "iterates": None, "solutions": solutions})
+        return r
 
     @property
     def max_dq_norm(self) -> float:
