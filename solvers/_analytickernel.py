@@ -51,10 +51,20 @@ if not PURE:
 if PURE:
     def jit(f):
         return f
+
+    def jit_parallel(f):
+        return f
+
+    prange = range
 else:
     def jit(f):
         # no fastmath: compiled equals interpreted to rounding
         return numba.njit(cache=True, nogil=True)(f)
+
+    def jit_parallel(f):
+        return numba.njit(cache=True, nogil=True, parallel=True)(f)
+
+    prange = numba.prange
 
 TWO_PI = 2.0 * math.pi
 REACH_TOL = 1e-9
@@ -204,11 +214,11 @@ def _rotmat(k, t):
 
 @jit
 def _sp1(p, q, k):
-    """(theta, m): theta turns p about k onto q (in least squares); m = |p_perp| |q_perp|, the
-    perpendicular parts' product, which is 0 where theta is free."""
+    """(theta, m2): theta turns p about k onto q (in least squares); m2 = (|p_perp| |q_perp|)^2, the
+    perpendicular parts' product squared, which is 0 where theta is free."""
     s = _dot(k, _cross(p, q))
     c = _dot(p, q) - _dot(k, p) * _dot(k, q)
-    return math.atan2(s, c), math.hypot(s, c)
+    return math.atan2(s, c), s * s + c * c
 
 
 @jit
@@ -220,7 +230,7 @@ def _sp4(h, p, k, d):
     A = _dot(h, p) - kp * kh
     B = _dot(h, _cross(k, p))
     e = d - kp * kh
-    rho = math.hypot(A, B)
+    rho = math.sqrt(A * A + B * B)  # lengths of a few metres: no overflow, and cheaper than hypot
     scale = _norm(h) * _norm(p)
     if rho <= DEGEN_TOL * scale:
         if abs(e) <= REACH_TOL * scale:
@@ -378,18 +388,19 @@ def _admit(raw, nraw, q0, lo, hi, clamp, out):
                 break
         if not dup:
             m += 1
-    # insertion sort by squared distance to q0
-    for a in range(1, m):
-        da = 0.0
+    # insertion sort by squared distance to q0, each distance computed once
+    dist = np.empty(max(1, m))
+    for a in range(m):
+        d = 0.0
         for j in range(dof):
-            da += (out[a, j] - q0[j]) ** 2
+            d += (out[a, j] - q0[j]) ** 2
+        dist[a] = d
+    for a in range(1, m):
+        da = dist[a]
         b = a
-        while b > 0:
-            db = 0.0
-            for j in range(dof):
-                db += (out[b - 1, j] - q0[j]) ** 2
-            if db <= da:
-                break
+        while b > 0 and dist[b - 1] > da:
+            dist[b] = dist[b - 1]
+            dist[b - 1] = da
             for j in range(dof):
                 t = out[b, j]
                 out[b, j] = out[b - 1, j]
@@ -501,8 +512,8 @@ def ur_raw(G, pt, Rt, q0, raw, start):
         for i5 in range(n5):
             q5 = t5a if i5 == 0 else t5b
             b6 = _rot(h5, -q5, h2)
-            q6, mag = _sp1(a6, b6, h6)
-            free6 = mag <= DEGEN_TOL
+            q6, mag2 = _sp1(a6, b6, h6)
+            free6 = mag2 <= DEGEN_TOL * DEGEN_TOL
             if free6:
                 q6 = q0[5]
                 flags |= F_FREE
@@ -778,30 +789,17 @@ def limits(G):
 
 
 @jit
-def solve_arm(G, pt, Rt, q0, cfg, out, info):
-    """Every solution of the pose (pt, Rt) into out (8 max(1, samples), dof), as :func:`_admit`
-    keeps them, for the arm cfg[C_ARM]. q0 is clipped into the limits in place when cfg[C_CLAMP];
-    info as :func:`_report`. Returns the count kept, or -1 for a q0 that is not finite.
-
-    Panda: joint 7 at cfg[C_VALUE] (nan: q0's), or over cfg[C_SAMPLES] values of q7 evenly spaced
-    over its range, ends included (the midpoint for 1). iiwa: the arm angle cfg[C_VALUE] (nan: q0's,
-    :func:`arm_angle`), or cfg[C_SAMPLES] arm angles evenly spaced over [-pi, pi).
-    """
+def _kept(G, pt, Rt, q0, kind, clamp, value, samples, out):
+    """Every solution of the pose (pt, Rt) for the arm ``kind`` into out, as :func:`_admit` keeps them
+    from q0 (already within the limits when ``clamp``); ``value`` the Panda's q7 or the iiwa's arm angle
+    (nan: q0's), or ``samples`` > 0 of them over the range. Returns (count kept, raw count, flags, the
+    value used)."""
     dof = q0.shape[0]
     lo, hi = limits(G)
-    clamp = cfg[C_CLAMP] != 0.0
-    for j in range(dof):
-        if not math.isfinite(q0[j]):
-            return -1
-        if clamp:
-            q0[j] = min(hi[j], max(lo[j], q0[j]))
-    kind = int(cfg[C_ARM])
-    samples = int(cfg[C_SAMPLES])
     ns = max(1, samples)
     raw = np.empty((8 * ns, dof))
     nraw = 0
     flags = 0
-    value = cfg[C_VALUE]
     if kind == ARM_UR:
         nraw, flags = ur_raw(G, pt, Rt, q0, raw, 0)
     elif kind == ARM_PANDA:
@@ -825,6 +823,98 @@ def solve_arm(G, pt, Rt, q0, cfg, out, info):
             c, f = iiwa_raw(G, pt, Rt, v, q0, raw, nraw)
             nraw += c
             flags |= f
-    m = _admit(raw, nraw, q0, lo, hi, clamp, out)
+    return _admit(raw, nraw, q0, lo, hi, clamp, out), nraw, flags, value
+
+
+@jit
+def _start(G, q0, clamp, qc):
+    """q0 into qc, within the limits when ``clamp``; False when q0 is not finite."""
+    lo, hi = limits(G)
+    for j in range(q0.shape[0]):
+        if not math.isfinite(q0[j]):
+            return False
+        qc[j] = min(hi[j], max(lo[j], q0[j])) if clamp else q0[j]
+    return True
+
+
+@jit
+def solve_arm(G, pt, Rt, q0, cfg, out, info):
+    """Every solution of the pose (pt, Rt) into out (8 max(1, samples), dof), as :func:`_admit`
+    keeps them, for the arm cfg[C_ARM]. q0 is clipped into the limits in place when cfg[C_CLAMP];
+    info as :func:`_report`. Returns the count kept, or -1 for a q0 that is not finite.
+
+    Panda: joint 7 at cfg[C_VALUE] (nan: q0's), or over cfg[C_SAMPLES] values of q7 evenly spaced
+    over its range, ends included (the midpoint for 1). iiwa: the arm angle cfg[C_VALUE] (nan: q0's,
+    :func:`arm_angle`), or cfg[C_SAMPLES] arm angles evenly spaced over [-pi, pi).
+    """
+    clamp = cfg[C_CLAMP] != 0.0
+    if not _start(G, q0, clamp, q0):
+        return -1
+    m, nraw, flags, value = _kept(G, pt, Rt, q0, int(cfg[C_ARM]), clamp, cfg[C_VALUE], int(cfg[C_SAMPLES]), out)
     _report(G, pt, Rt, q0, out, m, nraw, flags, value, info)
     return m
+
+
+@jit
+def solutions(G, pt, Rt, q0, cfg, out):
+    """:func:`solve_arm`'s solutions alone, without its report and leaving q0 as it is: every solution
+    into out, nearest q0 first. Returns the count, or -1 for a q0 that is not finite."""
+    qc = np.empty(q0.shape[0])
+    clamp = cfg[C_CLAMP] != 0.0
+    if not _start(G, q0, clamp, qc):
+        return -1
+    return _kept(G, pt, Rt, qc, int(cfg[C_ARM]), clamp, cfg[C_VALUE], int(cfg[C_SAMPLES]), out)[0]
+
+
+@jit
+def nearest(G, pt, Rt, q0, kind, q_out):
+    """The closed-form solution of (pt, Rt) within the limits nearest q0 into q_out (dof,), for the arm
+    ``kind`` (the Panda at q0's q7, the iiwa at q0's arm angle), q0 taken within the limits first: the
+    first of :func:`solve_arm`'s solutions. Returns the number of raw solutions within the limits (a
+    double root counted twice; 0: none, q_out untouched), or -1 for a q0 that is not finite. What
+    :class:`solvers.fast.FastLM` starts its first search from."""
+    dof = q0.shape[0]
+    qc = np.empty(dof)
+    if not _start(G, q0, True, qc):
+        return -1
+    raw = np.empty((8, dof))
+    if kind == ARM_UR:
+        nraw, _ = ur_raw(G, pt, Rt, qc, raw, 0)
+    elif kind == ARM_PANDA:
+        nraw, _ = panda_raw(G, pt, Rt, qc[6], qc, raw, 0)
+    else:
+        nraw, _ = iiwa_raw(G, pt, Rt, arm_angle(G, qc), qc, raw, 0)
+    # _admit's rule without its order: the nearest of the solutions that have a representative within
+    # the limits (each joint's representative nearest the start), found in one pass
+    lo, hi = limits(G)
+    m = 0
+    best = math.inf
+    for s in range(nraw):
+        d = 0.0
+        for j in range(dof):
+            x = qc[j] + _wrap_pi(raw[s, j] - qc[j])
+            if x > hi[j] + LIMIT_TOL:
+                x -= TWO_PI
+            elif x < lo[j] - LIMIT_TOL:
+                x += TWO_PI
+            if x > hi[j] + LIMIT_TOL or x < lo[j] - LIMIT_TOL:
+                d = -1.0
+                break
+            x = min(hi[j], max(lo[j], x))
+            raw[s, j] = x
+            d += (x - qc[j]) ** 2
+        if d < 0.0:
+            continue
+        m += 1
+        if d < best:
+            best = d
+            for j in range(dof):
+                q_out[j] = raw[s, j]
+    return m
+
+
+@jit_parallel
+def nearest_many(G, PT, RT, Q0, kind, Q_out, counts):
+    """:func:`nearest` for each row: target (PT[b], RT[b]), start Q0[b], into Q_out[b] and counts[b]."""
+    for b in prange(PT.shape[0]):
+        counts[b] = nearest(G, PT[b], RT[b], Q0[b], kind, Q_out[b])

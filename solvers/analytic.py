@@ -107,7 +107,7 @@ def arm_of(kin) -> tuple[Arm | None, str]:
     if got is None:
         name = kin.robot.name
         if name not in ARMS:
-            got = (None, f"no closed form for {name}")
+            return None, f"no closed form for {name}"  # not kept: the planar arms' solve looks here first
         else:
             G, why = ARMS[name].geometry(kin)
             if G is None:
@@ -124,6 +124,11 @@ def arm_of(kin) -> tuple[Arm | None, str]:
 
 
 _COUNTS = tuple(f"{m} solution(s)" for m in range(65))
+_F64 = np.dtype(np.float64)
+
+
+def _dead_ref():
+    return None
 
 
 def _angle_or_none(x) -> bool:
@@ -219,6 +224,8 @@ class Analytic(Solver):
         self._K = kernels("python" if self.backend == "python" else "auto")
         self._clamp = self.limits == "clamp"
         self._cfgs: dict[int, np.ndarray] = {}
+        self._rows: dict[int, int] = {}  # rows of the solution buffer, per arm: 8 per sampled value
+        self._last_arm = (_dead_ref, None)
 
     def supports(self, kin):
         if kin.robot.name in ARMS:
@@ -226,15 +233,38 @@ class Analytic(Solver):
             return arm is not None, why
         return planar2_supported(kin)
 
-    def solutions(self, kin, target, q0=None) -> list[np.ndarray]:
-        """Planar arm: every closed-form solution (0, 1 or 2 of them, each (2,) [rad] in (-pi, pi]) for
-        the target's x, y, before the limits. Arms: the solutions :meth:`solve` returns from q0
-        (default: home), within the limits unless ``limits="ignore"``."""
-        if kin.robot.name in ARMS:
-            res = self.solve(kin, target, kin.home if q0 is None else q0, record=False)
-            return [] if res.solutions is None else list(res.solutions)
-        sols, _ = self._solve_geometry(PlanarGeometry.of(kin), target.p, None)
-        return sols
+    def solutions(self, kin, target, q0=None) -> np.ndarray:
+        """Every closed-form solution of ``target``, (k, dof) [rad], in one call: what a user who wants
+        the whole solution set calls (:meth:`solve` wraps the same kernel in an IKResult with statuses
+        and errors).
+
+        Arms: the solutions :meth:`solve` returns from q0 (default: home), nearest q0 first, within the
+        limits unless ``limits="ignore"``; none (k = 0) for an unreachable target. Planar arm: 0, 1 or 2
+        solutions, each joint in (-pi, pi], for the target's x, y, before the limits."""
+        arm = self._arm_for(kin)
+        if arm is None:
+            sols, _ = self._solve_geometry(PlanarGeometry.of(kin), target.p, None)
+            return np.array(sols, dtype=float).reshape(len(sols), kin.dof)
+        cfg = self._cfg(arm)
+        out = np.empty((self._rows[arm.kind], arm.dof))
+        m = self._K.solutions(arm.G, target.p, target.R, kin.home if q0 is None else q0, cfg, out)
+        if m < 0:
+            raise InputError(f"q0 must be finite, got {np.asarray(q0).tolist()}")
+        return out[:m]
+
+    def _arm_for(self, kin) -> Arm | None:
+        """The closed form of an arm named in :data:`ARMS` (InputError when its geometry does not match);
+        None for the planar arms. The last kinematics asked about is remembered."""
+        last = self._last_arm
+        if last[0]() is kin:
+            return last[1]
+        if kin.robot.name not in ARMS:
+            return None
+        arm, why = arm_of(kin)
+        if arm is None:
+            raise InputError(f"solver 'analytic' does not apply to {kin.robot.name}: {why}")
+        self._last_arm = (weakref.ref(kin), arm)
+        return arm
 
     def _solve_geometry(self, g: PlanarGeometry, p, q0) -> tuple[list[np.ndarray], np.ndarray]:
         """(solutions, the nearest configuration when there is none)."""
@@ -268,13 +298,9 @@ class Analytic(Solver):
 
     def solve(self, kin, target, q0, tol_pos=1e-4, tol_rot=1e-3, max_iters=200, *, seed=None, record=True,
               deadline_ns=None):
-        arm = _ARMS.get(kin)
-        if arm is None and kin.robot.name in ARMS:
-            arm = arm_of(kin)
+        arm = self._arm_for(kin)
         if arm is not None:
-            if arm[0] is None:
-                raise InputError(f"solver 'analytic' does not apply to {kin.robot.name}: {arm[1]}")
-            return self._solve_arm(arm[0], kin, target, q0, tol_pos, tol_rot, record, deadline_ns)
+            return self._solve_arm(arm, kin, target, q0, tol_pos, tol_rot, record, deadline_ns)
         q0 = np.array(q0, dtype=float)
         limits = self.limit_mode.bind(kin)
         limits.clip_start(q0)
@@ -313,10 +339,12 @@ class Analytic(Solver):
             cfg[_ak.C_SAMPLES] = samples
             cfg.setflags(write=False)
             self._cfgs[arm.kind] = cfg
+            self._rows[arm.kind] = 8 * max(1, samples)
         return cfg
 
     def _solve_arm(self, arm: Arm, kin, target, q0, tol_pos, tol_rot, record, deadline_ns) -> IKResult:
-        q0 = np.array(q0, dtype=float)
+        # one compiled call of a few microseconds: the wrapper keeps to what the call needs
+        q0 = q0.copy() if type(q0) is np.ndarray and q0.dtype is _F64 else np.array(q0, dtype=float)
         if q0.shape != (arm.dof,):
             raise InputError(f"q0 must have shape ({arm.dof},), got {q0.shape}")
         if deadline_ns is not None and time.perf_counter_ns() > deadline_ns:
@@ -324,30 +352,29 @@ class Analytic(Solver):
                 np.clip(q0, arm.lo, arm.hi, out=q0)
             e0 = pose_errors(kin, target, q0)
             return self._result(q0, 0, e0, None, "timeout", "per-solve time budget exceeded", record, tol_pos, tol_rot)
-        cfg = self._cfg(arm)
-        samples = int(cfg[_ak.C_SAMPLES])
-        out = np.empty((8 * max(1, samples), arm.dof))
+        cfg = self._cfgs.get(arm.kind)
+        if cfg is None:
+            cfg = self._cfg(arm)
+        out = np.empty((self._rows[arm.kind], arm.dof))
         info = np.empty((3, 3))
         m = self._K.solve_arm(arm.G, target.p, target.R, q0, cfg, out, info)  # clips q0 in place
         if m < 0:
             raise InputError(f"q0 must be finite, got {q0.tolist()}")
+        (pe0, re0, _), (pe, re, _), (nraw, flags, value) = info.tolist()
         hist = info[:2] if record else None
         if m == 0:
-            nraw = int(info[2, 0])
-            where = self._where(arm, info[2, 2], samples)
+            where = self._where(arm, value, int(cfg[_ak.C_SAMPLES]))
             why = (f"target out of reach{where}" if nraw == 0
-                   else f"{nraw} solution(s){where}, none within the joint limits")
-            return IKResult(q0, False, 1, float(info[0, 0]), float(info[0, 1]), "unreachable", hist, 0, why)
+                   else f"{int(nraw)} solution(s){where}, none within the joint limits")
+            return IKResult.of(q0, False, 1, pe0, re0, "unreachable", hist, 0, why)
         sols = out[:m]
-        pe, re = float(info[1, 0]), float(info[1, 1])
         why = _COUNTS[m] if m < len(_COUNTS) else f"{m} solution(s)"
-        if int(info[2, 1]) & _ak.F_FREE:
+        if int(flags) & _ak.F_FREE:
             why += "; singular: a free joint kept its start value"
-        status = "converged"
-        if not (pe <= tol_pos and re <= tol_rot):
-            status = "singular"
-            why += "; the nearest misses the tolerances"
-        return IKResult(sols[0].copy(), status == "converged", 1, pe, re, status, hist, 0, why, solutions=sols)
+        if pe <= tol_pos and re <= tol_rot:
+            return IKResult.of(sols[0].copy(), True, 1, pe, re, "converged", hist, 0, why, sols)
+        return IKResult.of(sols[0].copy(), False, 1, pe, re, "singular", hist, 0,
+                           why + "; the nearest misses the tolerances", sols)
 
     @staticmethod
     def _where(arm: Arm, value: float, samples: int) -> str:

@@ -321,3 +321,31 @@ def test_fallback_without_numba_agrees_in_a_subprocess():
     p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     _agree(json.loads(p.stdout.strip().splitlines()[-1]), _answers("auto", 5))
+
+
+@pytest.mark.parametrize("robot", ARMS)
+def test_solutions_call_returns_solves_solutions_as_one_array(robot):
+    """``solutions(kin, target, q0)`` is the (k, dof) array ``solve`` puts in ``result.solutions``, bit for bit,
+    under the same parameters (sweeps and limits="ignore" included), with q0 left as it was; an unreachable
+    target gives (0, dof), and a q0 that is not finite one InputError."""
+    kin = _kin(robot)
+    rng = np.random.default_rng(5)
+    params = [{}, {"limits": "ignore"}] + ([{"q7_samples": 4}] if robot == "panda" else
+                                           [{"psi_samples": 3}] if robot == "iiwa7" else [])
+    for kw in params:
+        s = solvers.make("analytic", **kw)
+        for _ in range(15):
+            target = Pose(*kin.fk(kin.robot.random_q(rng)))
+            q0 = kin.robot.random_q(rng) + (0.3 if kw.get("limits") == "ignore" else 0.0)
+            before = q0.copy()
+            got = s.solutions(kin, target, q0)
+            assert np.array_equal(q0, before)
+            res = s.solve(kin, target, q0, record=False)
+            want = res.solutions if res.solutions is not None else np.zeros((0, kin.dof))
+            assert got.shape == want.shape and np.array_equal(got, want), kw
+    far = Pose(np.array([5.0, 0.0, 0.5]))
+    assert solvers.make("analytic").solutions(kin, far, kin.home).shape == (0, kin.dof)
+    bad = kin.home.copy()
+    bad[1] = math.inf
+    with pytest.raises(robots.InputError, match="q0 must be finite"):
+        solvers.make("analytic").solutions(kin, far, bad)
