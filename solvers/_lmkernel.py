@@ -70,7 +70,7 @@ FIXED, HINGE, SLIDE, HINGE_Z = 0, 1, 2, 3  # HINGE_Z: a hinge about the link's z
 ST_CONVERGED, ST_MAX_ITERS, ST_SINGULAR, ST_UNREACHABLE, ST_ERROR, ST_TIMEOUT = 0, 1, 2, 3, 4, 5
 # cfg: per-solve settings, one float array
 C_TOL_POS, C_TOL_ROT, C_MAX_ITERS, C_SEARCH_ITERS, C_MAX_RESTARTS, C_LAMBDA, C_WBAR, C_MAX_STEP, C_STALL, \
-    C_DEADLINE, C_PROGRESS, C_CLOSEST, NCFG = range(13)
+    C_PROGRESS, C_CLOSEST, NCFG = range(12)
 # info: per-solve outputs
 I_STATUS, I_ITERS, I_POS, I_ROT, I_RESTARTS, NINFO = range(6)
 # MRG32k3a (L'Ecuyer 1999): float arithmetic below 2^53, identical compiled and interpreted.
@@ -516,8 +516,8 @@ def _nearest_turn(x, x0, lo, hi, per):
 
 
 @jit()
-def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
-    """A whole solve: damped LM from q0, then from random configurations until converged or out of budget.
+def solve_one(MF, MI, pt, Rt, q0, qstart, cfg, deadline, rng, q_out, info, hist, work, clk):
+    """A whole solve: damped LM from qstart, then from random configurations until converged or out of budget.
 
     Per iteration: FK, Jacobian and error at q; converged when pos_err <= tol_pos and rot_err <= tol_rot;
     else the Sugihara-damped step (J^T W J + (lambda E + wbar) I) dq = J^T W e with E = e^T W e / 2,
@@ -526,12 +526,16 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
     there). A search restarts from a random configuration (uniform in the middle 60% of each range, every
     4th restart in the whole range) after search_iters iterations, or after
     `stall` iterations in a row in which its best E did not fall below `progress` times the previous best. Budget: max_iters iterations in total, max_restarts restarts, and the deadline
-    (perf_counter_ns; 0 = none, checked every 8 iterations).
+    (``deadline``, perf_counter_ns; 0 = none, checked every 8 iterations; an argument of its own, not in
+    cfg, so that a caller's settings stay one cached array while every solve has its own deadline).
 
     With cfg[C_CLOSEST] set, a converged search does not end the solve: its q (each full-turn hinge
     moved by whole turns toward q0 within the limits, the same pose) is kept when it is nearer q0 than
     the converged ones before it, and the next search starts, until the restarts or iterations run out
     (or the deadline passes); the answer is the converged q nearest q0 (|q - q0| over the joints).
+
+    The first search starts at qstart (q0 itself, or a start the caller computed from it, such as the closed
+    form's nearest solution); q0 is the reference of the closest mode. Both are taken within the limits.
 
     Writes the best-found configuration of the converged search, or the lowest-E q seen, to q_out; info
     gets status, iterations, pos_err, rot_err, restarts of that q. hist (rows >= max_iters + 1, or 0 rows)
@@ -555,7 +559,6 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
     wbar = cfg[C_WBAR]
     max_step = cfg[C_MAX_STEP]
     stall_n = int(cfg[C_STALL])
-    deadline = cfg[C_DEADLINE]
     progress = cfg[C_PROGRESS]
     record = hist.shape[0] > 0
     closest = cfg[C_CLOSEST] != 0.0
@@ -581,12 +584,12 @@ def solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk):
     o += dof * dof
     qs = work[o: o + dof]
     for i in range(dof):
-        if not (abs(q0[i]) < math.inf):
+        if not (abs(q0[i]) < math.inf and abs(qstart[i]) < math.inf):
             info[I_STATUS] = -1  # bad input: the caller raises
             return
-        q[i] = min(hi[i], max(lo[i], q0[i]))
+        qs[i] = min(hi[i], max(lo[i], q0[i]))
+        q[i] = min(hi[i], max(lo[i], qstart[i]))
         best_q[i] = q[i]
-        qs[i] = q[i]
     best_E = math.inf
     best_pe = math.inf
     best_re = math.inf
@@ -721,17 +724,17 @@ def work_size(dof):
 
 
 @jit()
-def solve_single(MF, MI, pt, Rt, q0, cfg, seed, q_out, info, hist):
+def solve_single(MF, MI, pt, Rt, q0, qstart, cfg, seed, deadline, q_out, info, hist):
     """One solve (see solve_one) with its own work buffer; restarts drawn from rng_seed(seed)."""
     work = np.empty(work_size(MI[1]))
     clk = np.zeros(2, np.int64)
     rng = np.empty(6)
     rng_seed(seed, rng)
-    solve_one(MF, MI, pt, Rt, q0, cfg, rng, q_out, info, hist, work, clk)
+    solve_one(MF, MI, pt, Rt, q0, qstart, cfg, deadline, rng, q_out, info, hist, work, clk)
 
 
 @jit(parallel=True)
-def solve_many(MF, MI, PT, RT, Q0, cfg, SEEDS, Q_out, INFO):
+def solve_many(MF, MI, PT, RT, Q0, QSTART, cfg, deadline, SEEDS, Q_out, INFO):
     """B independent solves (see solve_one), spread over the threads with prange. Solve b draws its restarts
     from rng_seed(SEEDS[b]), so it equals solve_single with that seed, whatever the thread count or schedule."""
     B = PT.shape[0]
@@ -742,7 +745,7 @@ def solve_many(MF, MI, PT, RT, Q0, cfg, SEEDS, Q_out, INFO):
         clk = np.zeros(2, np.int64)
         rng = np.empty(6)
         rng_seed(SEEDS[b] & 0x7FFFFFFFFFFFFFFF, rng)
-        solve_one(MF, MI, PT[b], RT[b], Q0[b], cfg, rng, Q_out[b], INFO[b], empty_hist, work, clk)
+        solve_one(MF, MI, PT[b], RT[b], Q0[b], QSTART[b], cfg, deadline, rng, Q_out[b], INFO[b], empty_hist, work, clk)
 
 
 @jit()

@@ -23,15 +23,23 @@ from robots.spatial import Pose
 
 from . import _lmkernel
 from ._pure import interpreted
+from .analytic import arm_of
+from .analytic_common import kernels as closed_form_kernels
 from .base import (STATUSES, BatchResult, IKResult, Param, Solver, one_of, positive, positive_int, register,
                    stack_targets)
 from .limits import Wrap
 
 BACKENDS = ("auto", "numba", "python")
+STARTS = ("closed-form", "q0")
 _KIND = {FIXED: _lmkernel.FIXED, HINGE: _lmkernel.HINGE, SLIDE: _lmkernel.SLIDE}
 _EMPTY_HIST = np.empty((0, 3))
 _SEED_MASK = (1 << 63) - 1
 _NINFO = _lmkernel.NINFO
+_F64 = np.dtype(np.float64)
+
+
+def _dead_ref():
+    return None
 
 
 def numba_available() -> bool:
@@ -53,11 +61,15 @@ def kernels(backend: str = "auto"):
 
 @dataclass(frozen=True)
 class Packed:
-    """A chain flattened into the kernels' arrays (layout in :mod:`solvers._lmkernel`)."""
+    """A chain flattened into the kernels' arrays (layout in :mod:`solvers._lmkernel`), and the robot's
+    closed form where it has one: its packed geometry G and arm code (:mod:`solvers._analytickernel`;
+    kind -1 and G None without)."""
 
     MF: np.ndarray
     MI: np.ndarray
     dof: int
+    G: np.ndarray | None = None
+    kind: int = -1
 
 
 def pack_chain(chain, joint_limits, task_rows, position_only: bool, shortcuts: bool = True) -> Packed:
@@ -111,6 +123,9 @@ def packed_for(kin) -> Packed:
     pk = _PACKS.get(kin)
     if pk is None:
         pk = pack_chain(kin.robot.chain(), kin.joint_limits, kin.task_rows, kin.position_only)
+        arm, _ = arm_of(kin)
+        if arm is not None:
+            pk = Packed(pk.MF, pk.MI, pk.dof, arm.G, arm.kind)
         _PACKS[kin] = pk
     return pk
 
@@ -153,6 +168,13 @@ def batch_seeds(seed, B: int) -> np.ndarray:
     return (seeds.astype(np.uint64) & np.uint64(_SEED_MASK)).astype(np.int64)
 
 
+def _deadline(deadline_ns) -> float:
+    """The kernel's deadline [ns, perf_counter_ns] from the caller's (> 0: 0 means none)."""
+    if isinstance(deadline_ns, bool) or not isinstance(deadline_ns, (int, np.integer)):
+        raise InputError(f"deadline_ns must be an integer [ns] or None, got {deadline_ns!r}")
+    return max(1.0, float(deadline_ns))
+
+
 def nonnegative_int(x) -> bool:
     return isinstance(x, (int, np.integer)) and not isinstance(x, bool) and x >= 0
 
@@ -177,7 +199,16 @@ class FastLM(Solver):
     is returned. With ``closest=True`` a converged search does not end the solve: the searches go on
     within the same budget (restarts and iterations) and the answer is the converged q nearest q0 in
     joint distance, each full-turn hinge taken in the turn nearest q0 (TRAC-IK's Distance mode, within
-    this solver's searches). ``solve_batch`` runs B solves over every core; solve b there equals
+    this solver's searches).
+
+    Start: with ``start="closed-form"`` (default), on a robot with a closed form (:mod:`solvers.analytic`:
+    the UR5e, the Panda at q0's q7, the iiwa7 at q0's arm angle) the first search starts at the closed
+    form's solution within the limits nearest q0, and the iteration polishes it; where the closed form has
+    no solution within the limits there, and on every other robot, it starts at q0. An iteration count of
+    0 means that start already met the tolerances. The answer is re-checked like any other, and the
+    closed form's time is inside the solve's. ``start="q0"`` is the numerical solver alone.
+
+    ``solve_batch`` runs B solves over every core; solve b there equals
     ``solve(..., seed=seed + b)``. Always available and for every robot: the interpreted fallback runs
     where numba is absent.
     """
@@ -185,7 +216,8 @@ class FastLM(Solver):
     name = "lm-fast"
     family = "compiled"
     description = ("compiled Levenberg-Marquardt (Sugihara damping, limits by active set and 2 pi wrap) with "
-                   "seeded in-kernel restarts; one numba call per solve or batch, interpreted fallback")
+                   "seeded in-kernel restarts, started at the closed form's nearest solution on arms that have "
+                   "one; numba, interpreted fallback")
     PARAMS = {
         "damping": Param(0.1, positive, "> 0", "lambda: the error-dependent damping lambda E"),
         "wbar": Param(1e-6, positive, "> 0", "wbar: the constant damping that keeps the system definite"),
@@ -199,12 +231,15 @@ class FastLM(Solver):
                           "largest |dq| per iteration [rad]"),
         "closest": Param(False, lambda x: isinstance(x, bool), "True or False",
                          "search on after a success and return the converged q nearest q0"),
+        "start": Param("closed-form", one_of(*STARTS), " or ".join(STARTS),
+                       "first search from the closed form's solution nearest q0 (ur5e, panda, iiwa7), or from q0"),
         "backend": Param("auto", one_of(*BACKENDS), " or ".join(BACKENDS),
                          "kernels: auto (numba when available), numba, or python (interpreted fallback)"),
     }
 
     def validate(self) -> None:
         self._K = kernels(self.backend)
+        self._AK = closed_form_kernels("python" if self._K.PURE else "auto") if self.start == "closed-form" else None
         self.compiled = not self._K.PURE
         cfg = np.zeros(self._K.NCFG)
         cfg[self._K.C_SEARCH_ITERS] = self.search_iters
@@ -218,55 +253,60 @@ class FastLM(Solver):
         cfg.setflags(write=False)
         self._cfg0 = cfg
         self._cfg_cache = (None, None)
+        self._last_kin = (_dead_ref, None)  # the kinematics of the last solve and its packed chain
 
-    def _cfg(self, tol_pos, tol_rot, max_iters, deadline_ns):
-        """The kernel's settings: validated and cached per (tolerances, cap); a deadline, which differs
-        on every call a harness makes, goes into a copy instead of spoiling the cache."""
+    def _cfg(self, tol_pos, tol_rot, max_iters):
+        """The kernel's settings, validated and cached per (tolerances, cap)."""
         key = (tol_pos, tol_rot, max_iters)
         cached = self._cfg_cache  # one attribute read: safe when threads share the solver
         if key == cached[0]:  # the common case: the same settings as the last solve
-            cfg = cached[1]
-        else:
-            if not (positive(tol_pos) and positive(tol_rot)):
-                raise InputError(f"tolerances must be > 0, got tol_pos={tol_pos!r}, tol_rot={tol_rot!r}")
-            if not nonnegative_int(max_iters):
-                raise InputError(f"max_iters must be an integer >= 0, got {max_iters!r}")
-            cfg = self._cfg0.copy()
-            K = self._K
-            cfg[K.C_TOL_POS] = tol_pos
-            cfg[K.C_TOL_ROT] = tol_rot
-            cfg[K.C_MAX_ITERS] = max_iters
-            cfg[K.C_DEADLINE] = 0.0
-            cfg.setflags(write=False)
-            self._cfg_cache = (key, cfg)
-        if deadline_ns is None:
-            return cfg
-        if not isinstance(deadline_ns, (int, np.integer)):
-            raise InputError(f"deadline_ns must be an integer [ns] or None, got {deadline_ns!r}")
-        cfg = cfg.copy()
-        cfg[self._K.C_DEADLINE] = max(1.0, float(deadline_ns))
-        cfg.setflags(write=False)  # read-only like the cached one: one compiled specialisation
+            return cached[1]
+        if not (positive(tol_pos) and positive(tol_rot)):
+            raise InputError(f"tolerances must be > 0, got tol_pos={tol_pos!r}, tol_rot={tol_rot!r}")
+        if not nonnegative_int(max_iters):
+            raise InputError(f"max_iters must be an integer >= 0, got {max_iters!r}")
+        cfg = self._cfg0.copy()
+        K = self._K
+        cfg[K.C_TOL_POS] = tol_pos
+        cfg[K.C_TOL_ROT] = tol_rot
+        cfg[K.C_MAX_ITERS] = max_iters
+        cfg.setflags(write=False)
+        self._cfg_cache = (key, cfg)
         return cfg
 
     def solve(self, kin, target: Pose, q0, tol_pos: float = 1e-4, tol_rot: float = 1e-3,
               max_iters: int = 200, *, seed: int | None = None, record: bool = True,
               deadline_ns: int | None = None) -> IKResult:
-        pk = _PACKS.get(kin) or packed_for(kin)
-        q0 = np.array(q0, dtype=float)  # a fresh writable copy: one compiled specialisation for all callers
+        # The whole solve is one compiled call of a few microseconds, so this wrapper is kept to what
+        # the call needs: a cached chain and settings, the output arrays, and the result.
+        last = self._last_kin
+        pk = last[1] if last[0]() is kin else self._pack(kin)
+        if type(q0) is not np.ndarray or q0.dtype is not _F64:
+            q0 = np.array(q0, dtype=float)
         if q0.shape != (pk.dof,):
-            raise InputError(f"q0 must have shape ({pk.dof},), got {q0.shape}")
-        cfg = self._cfg(tol_pos, tol_rot, max_iters, deadline_ns)
+            raise InputError(f"q0 must have shape ({pk.dof},), got {np.shape(q0)}")
+        cached = self._cfg_cache  # one attribute read: safe when threads share the solver
+        cfg = cached[1] if cached[0] == (tol_pos, tol_rot, max_iters) else self._cfg(tol_pos, tol_rot, max_iters)
         q = np.empty(pk.dof)
+        start = q0
+        if pk.kind >= 0 and self._AK is not None and self._AK.nearest(pk.G, target.p, target.R, q0, pk.kind, q) > 0:
+            start = q  # the closed form's nearest solution; the kernel copies it before it writes q
         info = np.empty(_NINFO)
         hist = np.empty((max_iters + 1, 3)) if record else _EMPTY_HIST
-        self._K.solve_single(pk.MF, pk.MI, target.p, target.R, q0, cfg,
-                             _seed63(seed), q, info, hist)
-        code = int(info[0])
+        self._K.solve_single(pk.MF, pk.MI, target.p, target.R, q0, start, cfg,
+                             seed & _SEED_MASK if type(seed) is int else _seed63(seed),
+                             0.0 if deadline_ns is None else _deadline(deadline_ns), q, info, hist)
+        code, it, pe, re, restarts = info.tolist()
         if code < 0:
             raise InputError(f"q0 must be finite, got {q0.tolist()}")
-        it = int(info[1])
-        return IKResult(q, code == 0, it, float(info[2]), float(info[3]), STATUSES[code],
-                        hist[:it + 1] if record else None, int(info[4]))
+        it = int(it)
+        return IKResult.of(q, code == 0, it, pe, re, STATUSES[int(code)], hist[:it + 1] if record else None,
+                           int(restarts))
+
+    def _pack(self, kin) -> Packed:
+        pk = _PACKS.get(kin) or packed_for(kin)
+        self._last_kin = (weakref.ref(kin), pk)
+        return pk
 
     def with_searches(self, searches: int, max_iters: int):
         """Its in-kernel restarts bounded to ``searches`` searches: one search of up to ``max_iters``
@@ -287,14 +327,22 @@ class FastLM(Solver):
         Q0 = np.array(Q0, dtype=float, order="C")
         if Q0.shape != (B, pk.dof) or not np.all(np.isfinite(Q0)):
             raise InputError(f"Q0 must be ({B}, {pk.dof}) finite numbers, got shape {Q0.shape}")
-        cfg = self._cfg(tol_pos, tol_rot, max_iters, deadline_ns)
+        cfg = self._cfg(tol_pos, tol_rot, max_iters)
         P.setflags(write=False)  # read-only like a Pose's arrays: one compiled solve_one serves both paths
         R.setflags(write=False)
         Q = np.empty((B, pk.dof))
         info = np.empty((B, self._K.NINFO))
         t0 = time.perf_counter_ns()
         seeds = batch_seeds(seed, B)
-        self._K.solve_many(pk.MF, pk.MI, P, R, Q0, cfg, seeds, Q, info)
+        starts = Q0
+        if pk.kind >= 0 and self._AK is not None:
+            starts = np.empty((B, pk.dof))
+            counts = np.empty(B, dtype=np.int64)
+            self._AK.nearest_many(pk.G, P, R, Q0, pk.kind, starts, counts)
+            none = counts <= 0
+            starts[none] = Q0[none]
+        self._K.solve_many(pk.MF, pk.MI, P, R, Q0, starts, cfg, 0.0 if deadline_ns is None else _deadline(deadline_ns),
+                           seeds, Q, info)
         elapsed = (time.perf_counter_ns() - t0) * 1e-9
         codes = info[:, 0].astype(np.int64)
         status = np.asarray(STATUSES, dtype=object)[codes]

@@ -341,7 +341,7 @@ def test_full_turn_hinge_wraps_instead_of_stopping_at_its_limit(kins):
     beyond = q0.copy()
     beyond[0] += 0.2
     target = robots.Pose(*kin.robot.chain().fk(beyond))
-    r = solvers.make("lm-fast", restarts=0).solve(kin, target, q0, TOL_POS, TOL_ROT, 100, seed=0)
+    r = solvers.make("lm-fast", restarts=0, start="q0").solve(kin, target, q0, TOL_POS, TOL_ROT, 100, seed=0)
     assert r.success and r.restarts == 0 and mujoco_ok(kin, target, r.q)
     assert r.q[0] == pytest.approx(beyond[0] - 2 * np.pi, abs=1e-4)
     pk = fast.packed_for(kins["panda"])
@@ -354,3 +354,60 @@ def test_empty_batch_gives_an_empty_result(kins):
     for solver in (solvers.make("lm-fast"), solvers.make("dls")):
         batch = solver.solve_batch(kin, [], np.zeros((0, 7)))
         assert len(batch) == 0 and batch.q.shape == (0, 7) and list(batch) == []
+
+
+def test_closed_form_start_is_the_nearest_solution_polished(kins):
+    """start="closed-form": on the UR5e the answer is the closed form's solution nearest q0 (every UR5e
+    target has its solutions within the limits), met at iteration 0; on the iiwa7 it is the solution at
+    q0's arm angle where one lies within the limits, and otherwise the numerical solve from q0 bit for bit;
+    compiled and interpreted agree; a robot without a closed form starts at q0 either way."""
+    analytic = solvers.make("analytic")
+    seeded, plain = solvers.make("lm-fast"), solvers.make("lm-fast", start="q0")
+    kin = kins["ur5e"]
+    targets, Q0 = reachable(kin, 40, seed=11)
+    for i, (t, q0) in enumerate(zip(targets, Q0)):
+        r = seeded.solve(kin, t, q0, TOL_POS, TOL_ROT, BUDGET, seed=i)
+        a = analytic.solve(kin, t, q0, TOL_POS, TOL_ROT, record=False)
+        assert r.iterations == 0 and r.restarts == 0 and mujoco_ok(kin, t, r.q)
+        assert np.abs(r.q - a.q).max() <= 1e-12
+    kin = kins["iiwa7"]
+    targets, Q0 = reachable(kin, 60, seed=12)
+    python = solvers.make("lm-fast", backend="python")
+    kinds = set()
+    for i, (t, q0) in enumerate(zip(targets, Q0)):
+        r = seeded.solve(kin, t, q0, TOL_POS, TOL_ROT, BUDGET, seed=i)
+        assert r.success and mujoco_ok(kin, t, r.q)
+        a = analytic.solve(kin, t, q0, TOL_POS, TOL_ROT, record=False)
+        if a.success:
+            kinds.add("closed form")
+            assert r.restarts == 0 and r.iterations <= 3
+            assert np.abs(r.q - a.q).max() <= 1e-6
+        else:
+            kinds.add("numerical")
+            p = plain.solve(kin, t, q0, TOL_POS, TOL_ROT, BUDGET, seed=i)
+            assert np.array_equal(r.q, p.q) and (r.iterations, r.restarts) == (p.iterations, p.restarts)
+        if i < 10:
+            rp = python.solve(kin, t, q0, TOL_POS, TOL_ROT, BUDGET, seed=i)
+            assert (rp.status, rp.iterations, rp.restarts) == (r.status, r.iterations, r.restarts)
+            assert np.abs(rp.q - r.q).max() <= 1e-9
+    assert kinds == {"closed form", "numerical"}
+    kin = kins["planar3"]
+    targets, Q0 = reachable(kin, 10, seed=13)
+    for i, (t, q0) in enumerate(zip(targets, Q0)):
+        r, p = (s.solve(kin, t, q0, TOL_POS, TOL_ROT, BUDGET, seed=i) for s in (seeded, plain))
+        assert np.array_equal(r.q, p.q) and r.iterations == p.iterations
+
+
+def test_closed_form_start_keeps_the_input_checks(kins):
+    """A q0 that is not finite is still one InputError with the closed-form start, and a bad start value
+    is refused naming the choices."""
+    kin = kins["ur5e"]
+    t = robots.Pose(*kin.fk(kin.home))
+    q0 = kin.home.copy()
+    q0[2] = np.nan
+    with pytest.raises(InputError, match="q0 must be finite"):
+        solvers.make("lm-fast").solve(kin, t, q0)
+    with pytest.raises(InputError, match="closed-form or q0"):
+        solvers.make("lm-fast", start="analytic")
+    batch = solvers.make("lm-fast").solve_batch(kin, [t, t], np.stack([kin.home, kin.home]), seed=0)
+    assert batch.success.all() and (batch.iterations == 0).all()

@@ -83,14 +83,15 @@ FINGERED_ARM = """<mujoco model="fingered">
 """
 ZERO_COLUMNS = (3, 8, 9)  # qpos order: cable after joint3, the fingers after joint7
 
-# In a fresh process: load each (path, ee_site) of argv[1] (JSON), solve N seeded targets from home
-# with the default budget, and print per robot the statuses, iterations and q as hex floats (bit for
-# bit), and the compiled kernels' numba cache hits and misses.
+# In a fresh process: load each (path or built-in name, ee_site) of argv[1] (JSON), solve N seeded
+# targets from home with the default budget, and print per robot the statuses, iterations and q as hex
+# floats (bit for bit), and the compiled kernels' numba cache hits and misses (the LM kernel's and the
+# closed form's that starts it on the built-in arms).
 SOLVE_SCRIPT = r"""
 import json, sys
 import numpy as np
 import robots, solvers
-from solvers import fast
+from solvers import analytic_common, fast
 out = []
 for path, ee in json.loads(sys.argv[1]):
     robot = robots.load(path, ee_site=ee)
@@ -102,10 +103,12 @@ for path, ee in json.loads(sys.argv[1]):
     out.append({"status": [r.status for r in res], "iterations": [r.iterations for r in res],
                 "q": [[float(x).hex() for x in r.q] for r in res]})
 K = fast.kernels()
+AK = analytic_common.kernels()
 hits = misses = 0
 if not K.PURE:
-    hits = sum(K.solve_single.stats.cache_hits.values())
-    misses = sum(K.solve_single.stats.cache_misses.values())
+    for fn in (K.solve_single, AK.nearest):
+        hits += sum(fn.stats.cache_hits.values())
+        misses += sum(fn.stats.cache_misses.values())
 print(json.dumps({"compiled": not K.PURE, "hits": hits, "misses": misses, "robots": out}))
 """ % {"n": N}
 
@@ -132,6 +135,15 @@ def models(tmp_path_factory):
         panda.write_text(_strip_meshes(src.read_text()))
         out.append((str(panda), "panda_hand"))
     return out
+
+
+# the arms whose solves start at the closed form's nearest solution
+CLOSED_FORM_ARMS = [("ur5e", "ee"), ("panda", "ee"), ("iiwa7", "ee")]
+
+
+@pytest.fixture(scope="module")
+def solve_models(models):
+    return models + CLOSED_FORM_ARMS
 
 
 def run_solves(models, **env) -> dict:
@@ -216,25 +228,25 @@ def test_compiled_and_interpreted_agree_in_process(models):
         assert np.array_equal(batch.q, np.array([r.q for r in singles]))
 
 
-def test_compiled_solves_are_identical_across_processes(models):
+def test_compiled_solves_are_identical_across_processes(solve_models):
     """Two fresh processes with the compiled kernels: every target converges, with identical q bit for bit."""
-    first = run_solves(models)
-    second = run_solves(models)
+    first = run_solves(solve_models)
+    second = run_solves(solve_models)
     assert first["compiled"] and second["compiled"]
-    assert_all_converged(first, models)
+    assert_all_converged(first, solve_models)
     assert first["robots"] == second["robots"]
 
 
-def test_interpreted_fallback_is_identical_across_processes_and_solves(models):
+def test_interpreted_fallback_is_identical_across_processes_and_solves(solve_models):
     """IKBENCH_NO_NUMBA=1 in two fresh processes: 20 of 20 converge at the default tolerances and budget,
     without overflow warnings, with identical q bit for bit, and the same statuses and iterations as the
     compiled kernels."""
-    first = run_solves(models, IKBENCH_NO_NUMBA="1")
-    second = run_solves(models, IKBENCH_NO_NUMBA="1")
+    first = run_solves(solve_models, IKBENCH_NO_NUMBA="1")
+    second = run_solves(solve_models, IKBENCH_NO_NUMBA="1")
     assert not first["compiled"] and not second["compiled"]
-    assert_all_converged(first, models)
+    assert_all_converged(first, solve_models)
     assert first["robots"] == second["robots"]
-    compiled = run_solves(models)
+    compiled = run_solves(solve_models)
     for a, b in zip(compiled["robots"], first["robots"]):
         assert (a["status"], a["iterations"]) == (b["status"], b["iterations"])
         qa = np.array([[float.fromhex(x) for x in q] for q in a["q"]])
@@ -242,15 +254,15 @@ def test_interpreted_fallback_is_identical_across_processes_and_solves(models):
         assert np.abs(qa - qb).max() <= 1e-9
 
 
-def test_cold_numba_compile_gives_the_same_answers_as_the_cache(models, tmp_path):
+def test_cold_numba_compile_gives_the_same_answers_as_the_cache(solve_models, tmp_path):
     """With NUMBA_CACHE_DIR at an empty directory the first process compiles the kernels (cache misses,
     no hits), the second loads them from that cache; both give the answers of the usual cache bit for bit."""
     cache = tmp_path / "numba_cache"
     cache.mkdir()
-    cold = run_solves(models, NUMBA_CACHE_DIR=str(cache))
-    warm = run_solves(models, NUMBA_CACHE_DIR=str(cache))
-    usual = run_solves(models)
+    cold = run_solves(solve_models, NUMBA_CACHE_DIR=str(cache))
+    warm = run_solves(solve_models, NUMBA_CACHE_DIR=str(cache))
+    usual = run_solves(solve_models)
     assert cold["compiled"] and cold["misses"] > 0 and cold["hits"] == 0
     assert warm["hits"] > 0 and warm["misses"] == 0
-    assert_all_converged(cold, models)
+    assert_all_converged(cold, solve_models)
     assert cold["robots"] == warm["robots"] == usual["robots"]

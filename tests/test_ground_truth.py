@@ -144,7 +144,7 @@ def test_no_closed_form_no_oracle():
         assert not o.applies and o.why == f"no closed form for {name}"
 
 
-RUN_SOLVERS = ("analytic", "lm-fast", "lm-fast(closest=true)", "dls")
+RUN_SOLVERS = ("analytic", "lm-fast", 'lm-fast(start="q0")', 'lm-fast(closest=true, start="q0")', "dls")
 
 
 @pytest.fixture(scope="module")
@@ -197,11 +197,12 @@ def test_seed_gap_is_zero_for_analytic_and_never_negative(run):
 
 
 def test_closest_lands_nearer_the_start(run):
-    """lm-fast(closest=true): on the UR5e (no family) a seed_gap at most lm-fast's on every target; on
-    every arm 0 on most targets and a median at most lm-fast's."""
+    """The numerical lm-fast (start="q0") with closest=true: on the UR5e (no family) a seed_gap at most
+    lm-fast's on every target; on every arm 0 on most targets and a median at most lm-fast's."""
     rows, _ = run
     for robot in ARMS:
-        base, near = _gaps(rows, robot, "lm-fast"), _gaps(rows, robot, "lm-fast(closest=true)")
+        base = _gaps(rows, robot, 'lm-fast(start="q0")')
+        near = _gaps(rows, robot, 'lm-fast(closest=true, start="q0")')
         both = sorted(set(base) & set(near))
         assert len(both) >= 25
         if robot == "ur5e":
@@ -209,6 +210,15 @@ def test_closest_lands_nearer_the_start(run):
             assert np.median([base[t] for t in both]) > 0.1  # the first success is often not the nearest
         assert np.mean([near[t] <= 1e-6 for t in both]) >= 0.6, robot
         assert np.median([near[t] for t in both]) <= np.median([base[t] for t in both]) + 1e-12
+
+
+def test_closed_form_start_lands_on_the_nearest_solution(run):
+    """lm-fast's default start, the closed form's solution nearest q0, is polished and returned: on the
+    UR5e (every target has its solutions within the limits) a seed_gap of 0 on every target."""
+    rows, _ = run
+    gaps = _gaps(rows, "ur5e", "lm-fast")
+    assert len(gaps) == 30
+    assert max(gaps.values()) <= 1e-6
 
 
 def test_summary_counts_the_distinct_branches(run):

@@ -176,19 +176,21 @@ def direct_pink(adapter, kin, target, q0, seed, max_iters, tol_pos=1e-4, tol_rot
 
 
 def direct_lmfast(adapter, kin, target, q0, seed, max_iters, tol_pos=1e-4, tol_rot=1e-3):
-    """lm-fast's compiled kernel ``solve_single`` on preallocated arrays (what its ``solve`` wraps)."""
+    """lm-fast's compiled kernels on preallocated arrays (what its ``solve`` wraps): the closed form's
+    nearest solution as the start where the solver uses it, then ``solve_single``."""
     from solvers.fast import _seed63, packed_for
 
     pk = packed_for(kin)
-    K = adapter._K
-    cfg = adapter._cfg(tol_pos, tol_rot, max_iters, None)
+    K, AK = adapter._K, adapter._AK if pk.kind >= 0 else None
+    cfg = adapter._cfg(tol_pos, tol_rot, max_iters)
     start = np.array(q0, dtype=float)
     q, info, hist = np.empty(pk.dof), np.empty(K.NINFO), np.empty((0, 3))
     s = _seed63(seed)
     pt, Rt = target.p, target.R
 
     def call(deadline_ns=None):
-        K.solve_single(pk.MF, pk.MI, pt, Rt, start, cfg, s, q, info, hist)
+        qs = q if AK is not None and AK.nearest(pk.G, pt, Rt, start, pk.kind, q) > 0 else start
+        K.solve_single(pk.MF, pk.MI, pt, Rt, start, qs, cfg, s, 0.0, q, info, hist)
         return q
 
     return call, lambda out: out.copy()
