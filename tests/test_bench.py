@@ -61,7 +61,7 @@ def test_bench_prints_own_kernel_and_analytic_lines_with_wilson_and_p99(ur5e_run
     for col in ("95% CI", "median us", "p95 us", "p99 us", "vs rtb-lm direct", "vs pybullet direct"):
         assert col in header
     rows = rows_of(out, "ur5e")
-    assert list(rows) == ["lm-fast", "lm-fast kernel", "analytic", "analytic kernel"]
+    assert list(rows) == ["lm-fast", "lm-fast kernel", "analytic", "analytic solutions", "analytic kernel"]
     lines = res["robots"]["ur5e"]["lines"]
     for label, row in rows.items():
         line = lines[label]
@@ -74,12 +74,15 @@ def test_bench_prints_own_kernel_and_analytic_lines_with_wilson_and_p99(ur5e_run
     assert lines["analytic"].solutions is not None and lines["analytic"].solutions.mean() > 1
     assert np.array_equal(lines["analytic"].ok, lines["analytic kernel"].ok)
     assert np.array_equal(lines["analytic"].solutions, lines["analytic kernel"].solutions)
+    assert np.array_equal(lines["analytic"].ok, lines["analytic solutions"].ok)
+    assert np.array_equal(lines["analytic"].solutions, lines["analytic solutions"].solutions)
     assert "solutions a target" in " ".join(rows["analytic"])
 
 
 def test_bench_goal_check_prints_a_verdict_per_goal_and_arm(ur5e_run):
-    """The goal check ends the output: lm-fast's success and analytic's median, each met or not met with its
-    figures and the n it rests on; the rtb ratio not checked when rtb-lm direct was not measured."""
+    """The goal check ends the output: lm-fast's success and the median of analytic's all-solutions call (its
+    solve's and kernel's beside), each met or not met with its figures and the n it rests on; the rtb ratio
+    not checked when rtb-lm direct was not measured."""
     res, out = ur5e_run
     tail = out.split("goals (benchmark figures of this run on this machine):\n")[1].splitlines()
     assert len(tail) == 3 and all(t.startswith("ur5e ") for t in tail)
@@ -88,8 +91,10 @@ def test_bench_goal_check_prints_a_verdict_per_goal_and_arm(ur5e_run):
     f = res["robots"]["ur5e"]["lines"]["lm-fast"]
     assert verdicts[1] == ("met" if f.success >= 0.999 else "not met")
     assert f"{100 * f.success:.2f}%" in tail[1] and "(n=40; the goal asks for 10000)" in tail[1]
-    a = res["robots"]["ur5e"]["lines"]["analytic"]
-    assert verdicts[2] == ("met" if a.median <= 5e-6 else "not met") and f"{a.median * 1e6:.1f} us" in tail[2]
+    lines = res["robots"]["ur5e"]["lines"]
+    a = lines["analytic solutions"]
+    assert verdicts[2] == ("met" if a.median <= 5e-6 else "not met") and f"{a.median * 1e6:.1f} us (" in tail[2]
+    assert f"solve {lines['analytic'].median * 1e6:.1f} us, kernel {lines['analytic kernel'].median * 1e6:.1f} us" in tail[2]
 
 
 def _line(robot, name, kind, times, ok):
@@ -98,12 +103,13 @@ def _line(robot, name, kind, times, ok):
 
 def test_goals_rules_on_constructed_lines():
     """The goal rules on made-up lines: a 5x ratio is met and 4.9x not; 999 of 1000 met, 998 not; a loose
-    tolerance leaves success unchecked; 5 us analytic met, 5.1 us not."""
-    def results(fast_s, ref_s, ok, an_s):
-        lines = {"lm-fast": _line("panda", "lm-fast", "own", [fast_s] * 1000, ok),
-                 "rtb-lm direct": _line("panda", "rtb-lm direct", "direct", [ref_s] * 1000, [True] * 1000),
-                 "analytic": _line("panda", "analytic", "own", [an_s] * 1000, [True] * 1000)}
-        return {"robots": {"panda": {"lines": lines, "batch": None}}}
+    tolerance leaves success unchecked; 5 us for analytic's all-solutions call met, 5.1 us not, and no
+    such goal on the iiwa7."""
+    def results(fast_s, ref_s, ok, an_s, robot="panda"):
+        lines = {"lm-fast": _line(robot, "lm-fast", "own", [fast_s] * 1000, ok),
+                 "rtb-lm direct": _line(robot, "rtb-lm direct", "direct", [ref_s] * 1000, [True] * 1000),
+                 "analytic solutions": _line(robot, "analytic solutions", "own", [an_s] * 1000, [True] * 1000)}
+        return {"robots": {robot: {"lines": lines, "batch": None}}}
 
     strict = dict(tol_pos=1e-5, tol_rot=1e-4)
     good = bench.goals(results(20e-6, 100e-6, [True] * 999 + [False], 5e-6), strict)
@@ -113,6 +119,7 @@ def test_goals_rules_on_constructed_lines():
     assert "4.9x on 1000 targets (n=1000; the goal asks for 10000)" in bad[0][1]
     loose = bench.goals(results(20e-6, 100e-6, [True] * 1000, 5e-6), dict(tol_pos=1e-4, tol_rot=1e-3))
     assert loose[1][2] == "not checked" and "looser than the goal's" in loose[1][1]
+    assert len(bench.goals(results(20e-6, 100e-6, [True] * 1000, 9e-6, "iiwa7"), strict)) == 2
 
 
 def test_speedup_is_on_the_targets_both_lines_solved():

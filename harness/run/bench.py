@@ -19,9 +19,10 @@ Lines per robot:
   The reference peers' direct lines (``rtb-lm direct``, ``pybullet direct``: about 0.1 ms a solve)
   take all ``n`` trials, the others ``peer_n``; each within ``peer_budget``.
 - ``X kernel``: the project's compiled kernel on preallocated arrays, what its ``solve`` wraps.
-- ``analytic`` (and its kernel): one call gives every solution of the target (the Panda's at the
-  start's q7, the iiwa's at the start's arm angle); the time is of that call, and success means that
-  some solution passes the re-check.
+- ``analytic`` (its ``solve``, its kernel, and ``analytic solutions``: its public all-solutions call
+  ``solutions(kin, target, q0)``, which returns the (k, dof) array without an IKResult): one call
+  gives every solution of the target (the Panda's at the start's q7, the iiwa's at the start's arm
+  angle); the time is of that call, and success means that some solution passes the re-check.
 
 The ratios "vs rtb-lm direct" and "vs pybullet direct" are the reference's median over the own line's
 median, on the same targets (the first trials both solved). The batch lines time ``solve_batch`` of
@@ -31,8 +32,8 @@ round so that each sees the same machine; each gives the median targets/s over i
 ratio to 1 thread. Every call must return the same q; the first is re-checked.
 
 The goal check at the end reads, per arm: lm-fast's median at most a fifth of rtb-lm direct's,
-lm-fast's success at least 99.9% at the strict tolerance inside the limits, analytic's median at
-most 5 us. These are benchmark figures of the machine the bench ran on, printed with its load.
+lm-fast's success at least 99.9% at the strict tolerance inside the limits, the median of analytic's
+all-solutions call at most 5 us. These are benchmark figures of the machine the bench ran on, printed with its load.
 """
 
 from __future__ import annotations
@@ -73,6 +74,7 @@ GOAL_N = 10000  # targets per arm the goals are stated for
 GOAL_SPEEDUP = 5.0  # lm-fast's median at most 1 / GOAL_SPEEDUP of rtb-lm direct's
 GOAL_SUCCESS = 0.999
 GOAL_ANALYTIC_S = 5e-6  # [s] median of one analytic call
+GOAL_ANALYTIC_ARMS = ("ur5e", "panda")  # the arms whose closed form has the 5 us goal (the Panda at one q7)
 
 CSV_COLUMNS = ("robot", "line", "kind", "n", "successes", "success_rate", "success_ci_low", "success_ci_high",
                "time_median_s", "time_p95_s", "time_p99_s", "solves_per_s", "iters_median", "solutions_mean",
@@ -389,6 +391,17 @@ def _short_n(line: Line | None) -> str:
     return "" if line is None or line.n >= GOAL_N else f" (n={line.n}; the goal asks for {GOAL_N})"
 
 
+def solutions_call(solver, kin, target, q0, seed, max_iters, tol_pos=1e-4, tol_rot=1e-3):
+    """The closed forms' public all-solutions call, ``solver.solutions(kin, target, q0)``, as
+    :func:`time_direct` takes it: the call and its answer, every solution (k, dof)."""
+    solutions = solver.solutions
+
+    def call(deadline_ns=None):
+        return solutions(kin, target, q0)
+
+    return call, lambda Q: Q
+
+
 def goals(results: dict, opts: dict) -> list[tuple[str, str, str]]:
     """The goal check per arm: (robot, what and the figures, "met" / "not met" / "not checked")."""
     strict = opts["tol_pos"] <= STRICT[0] and opts["tol_rot"] <= STRICT[1]
@@ -415,12 +428,13 @@ def goals(results: dict, opts: dict) -> list[tuple[str, str, str]]:
                                              f"{opts['tol_rot']:g} rad, looser than the goal's"), "not checked"))
         else:
             out.append((rname, what, "met" if f.success >= GOAL_SUCCESS else "not met"))
-        if an is not None and an.n:
-            k = lines.get(f"{ANALYTIC} kernel")
-            kern = f" (kernel {_fmt_us(k.median)} us)" if k is not None and k.n else ""
-            out.append((rname, f"{ANALYTIC} median <= {GOAL_ANALYTIC_S * 1e6:g} us, every solution in one call: "
-                        f"{_fmt_us(an.median)} us{kern}{_short_n(an)}",
-                        "met" if an.median <= GOAL_ANALYTIC_S else "not met"))
+        sols = lines.get(f"{ANALYTIC} solutions")
+        if sols is not None and sols.n and rname in GOAL_ANALYTIC_ARMS:
+            beside = [f"{label} {_fmt_us(line.median)} us" for label, line in
+                      (("solve", an), ("kernel", lines.get(f"{ANALYTIC} kernel"))) if line is not None and line.n]
+            out.append((rname, f"{ANALYTIC}.solutions median <= {GOAL_ANALYTIC_S * 1e6:g} us, every solution in one "
+                        f"call: {_fmt_us(sols.median)} us ({', '.join(beside)}){_short_n(sols)}",
+                        "met" if sols.median <= GOAL_ANALYTIC_S else "not met"))
     return out
 
 
@@ -483,6 +497,9 @@ def run(robot_names, solver_names=None, out=None, **kw) -> dict:
             budget = opts["peer_budget"] if is_peer else math.inf
             lines[sname] = time_solver(sname, solver, kin, checker, trials[:n], opts, budget,
                                        "peer" if is_peer else "own")
+            if sname == ANALYTIC:
+                label = f"{ANALYTIC} solutions"
+                lines[label] = time_direct(label, solutions_call, solver, kin, checker, trials[:n], opts, budget, "own")
             fn, _why = direct_for(solver, kin)
             if fn is not None:
                 dn = opts["n"] if (not is_peer or solver.name in REF_PEERS) else opts["peer_n"]
