@@ -481,9 +481,11 @@ def run(robot_names, solver_names=None, out=None, **kw) -> dict:
     if missing:
         p(f"peers not installed: {', '.join(missing)}")
     results = {"warmup": info, "opts": opts, "robots": {}}
-    header = (f"{'robot':<8} {'solver':<20} {'n':>6} {'success':>8} {'95% CI':>16} {'solves/s':>9} "
-              f"{'median us':>9} {'p95 us':>8} {'p99 us':>8} {'iters':>5} {'vs rtb-lm direct':>16} "
-              f"{'vs pybullet direct':>18}  note")
+    def header(w):
+        return (f"{'robot':<8} {'solver':<{w}} {'n':>6} {'success':>8} {'95% CI':>16} {'solves/s':>9} "
+                f"{'median us':>9} {'p95 us':>8} {'p99 us':>8} {'iters':>5} {'vs rtb-lm direct':>16} "
+                f"{'vs pybullet direct':>18}  note")
+
     for robot in robot_objs:
         rname = robot.name
         kin, checker = robot.kinematics(), Checker(robot)
@@ -507,8 +509,9 @@ def run(robot_names, solver_names=None, out=None, **kw) -> dict:
                 lines[label] = time_direct(label, fn, solver, kin, checker, trials[:dn], opts, budget,
                                            "direct" if is_peer else "kernel")
         refs = [lines.get(f"{ref} direct") for ref in REF_PEERS]
+        w = max([20] + [len(label) for label in lines])  # the solver column fits its longest label
         p("")
-        p(header)
+        p(header(w))
         for sname, line in lines.items():
             r0, r1 = (_fmt_ratio(speedup(ref, line)) for ref in refs)
             note = [line.note] if line.note else []
@@ -516,7 +519,7 @@ def run(robot_names, solver_names=None, out=None, **kw) -> dict:
                 note.append(f"{line.solutions.mean():.2f} solutions a target")
             if line.errors:
                 note.append(f"{line.errors} errors")
-            p(f"{rname:<8} {sname:<20} {line.n:>6} {100 * line.success:>7.2f}% {_pct_ci(line):>16} "
+            p(f"{rname:<8} {sname:<{w}} {line.n:>6} {100 * line.success:>7.2f}% {_pct_ci(line):>16} "
               f"{line.rate:>9.0f} {_fmt_us(line.median):>9} {_fmt_us(line.p95):>8} {_fmt_us(line.p99):>8} "
               f"{'-' if not math.isfinite(line.iters_median) else f'{line.iters_median:.0f}':>5} "
               f"{r0:>16} {r1:>18}  {'; '.join(note)}")
@@ -525,13 +528,13 @@ def run(robot_names, solver_names=None, out=None, **kw) -> dict:
             btrials = suites.make("reachable", robot, opts["batch_n"], seed=opts["seed"])
             batch = time_batch(solvers.make(FAST), kin, checker, btrials, opts)
             lo, hi = wilson(batch["successes"], batch["n"])
-            p(f"{rname:<8} {FAST + ' batch':<20} {batch['n']:>6} {100 * batch['success']:>7.2f}% "
+            p(f"{rname:<8} {FAST + ' batch':<{w}} {batch['n']:>6} {100 * batch['success']:>7.2f}% "
               f"{f'[{100 * lo:.2f}, {100 * hi:.2f}]':>16}  solve_batch on (P, R) arrays, {batch['iters_mean']:.1f} "
               f"iterations mean; solver verdict = re-check on {100 * batch['agree']:.2f}%; Pose list -> arrays "
               f"{batch['stack_us']:.2f} us/target apart")
             for t, v in batch["threads"].items():
                 s = np.array(v["seconds"])
-                p(f"{rname:<8} {'  threads %d' % t:<20} {batch['n']:>6} {'':>8} {'':>16} {v['rate']:>9.0f}  "
+                p(f"{rname:<8} {'  threads %d' % t:<{w}} {batch['n']:>6} {'':>8} {'':>16} {v['rate']:>9.0f}  "
                   f"targets/s, median of {batch['calls']} calls "
                   f"({batch['n'] / s.max():.0f}-{batch['n'] / s.min():.0f}); "
                   f"{v['vs_1']:.2f}x of 1 thread")
