@@ -268,3 +268,38 @@ def test_a_solve_that_ignores_its_deadline_costs_only_its_trial(cluster, tmp_pat
             assert float(r["time_s"]) >= 1.3
         else:
             assert {k: r[k] for k in keep} == {k: dls[i][k] for k in keep}
+
+
+def test_own_cluster_preload_quiets_a_worker_closed_while_its_nanny_restarts_it():
+    """The preload of ikbench's own LocalCluster: the worker's close that fails with distributed's "ConnectionPool
+    is closed" (its nanny restarting it) returns as a clean close instead of reaching the process's top level,
+    any other failure of close still raises, and the worker's distributed logs stay below CRITICAL."""
+    import asyncio
+
+    class Worker:
+        def __init__(self, error):
+            self.error, self.closed = error, 0
+
+        async def close(self, reason=""):
+            self.closed += 1
+            if self.error is not None:
+                raise self.error
+
+    root = logging.getLogger("distributed")
+    level, sigint = root.level, signal.getsignal(signal.SIGINT)  # the preload ignores Ctrl-C in its process
+    try:
+        quiet = Worker(RuntimeError(dask_exec.POOL_CLOSED))
+        dask_exec.dask_setup(quiet)
+        assert asyncio.run(quiet.close(reason="nanny-close")) is None and quiet.closed == 1
+        assert not logging.getLogger("distributed.utils").isEnabledFor(logging.ERROR)
+        for error in (RuntimeError("something else"), OSError("a real failure")):
+            loud = Worker(error)
+            dask_exec.dask_setup(loud)
+            with pytest.raises(type(error), match=str(error)):
+                asyncio.run(loud.close())
+        plain = Worker(None)
+        dask_exec.dask_setup(plain)
+        assert asyncio.run(plain.close()) is None and plain.closed == 1
+    finally:
+        root.setLevel(level)
+        signal.signal(signal.SIGINT, sigint)

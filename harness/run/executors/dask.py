@@ -70,6 +70,7 @@ LOCAL_CONFIG = {"distributed.scheduler.allowed-failures": LOCAL_ALLOWED_FAILURES
                 "distributed.deploy.lost-worker-timeout": "3650d"}
 WORKERLESS_LIMIT = 20.0  # [s] our LocalCluster without a worker while trials wait: the run stops with a message
 IN_FLIGHT_PER_THREAD = 2  # tasks submitted per worker thread at a time
+POOL_CLOSED = "ConnectionPool is closed"  # distributed's error of a worker that closes while its nanny restarts it
 NETWORK_SCHEMES = ("tcp", "tls", "ws", "wss")  # the schemes of a scheduler in another process
 INSTALL_HINT = "pip install 'ikbench[distributed]'"
 
@@ -188,12 +189,32 @@ def connect(distributed, address: str, source: str):
 # --- on a worker ---------------------------------------------------------------------------------
 
 def dask_setup(worker) -> None:
-    """The preload of our LocalCluster's workers: Ctrl-C reaches every process of the terminal's group, and the
-    parent alone handles it (it stops the run and the cluster); a worker would print a KeyboardInterrupt traceback."""
+    """The preload of our LocalCluster's workers, which share the terminal of the run:
+
+    - Ctrl-C reaches every process of the terminal's group, and the parent alone handles it (it stops the run
+      and the cluster); a worker would print a KeyboardInterrupt traceback.
+    - The worker's own logs stay below CRITICAL for its whole life: ``silence_logs`` holds only until the
+      worker starts to close, and a worker closed while its nanny restarts it logs its failed close at ERROR.
+    - That close (distributed's ``Worker.close`` telling its nanny through a connection pool that is already
+      closed, "ConnectionPool is closed") ends the worker as a clean close would; it no longer escapes to
+      the worker process's top level, where multiprocessing prints it as a traceback on the terminal.
+    """
     import signal
 
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+    close = worker.close
+
+    async def close_closing(*args, **kwargs):
+        try:
+            return await close(*args, **kwargs)
+        except RuntimeError as e:
+            if str(e) != POOL_CLOSED:
+                raise
+            return None
+
+    worker.close = close_closing
 
 
 OUTPUT_MAX = 1 << 20  # [characters] of a solver's prints a chunk returns; beyond, they are cut with a mark
