@@ -575,15 +575,25 @@ def test_sigterm_during_the_final_write_is_an_interruption_and_tmp_files_are_cle
     assert json.loads((out / "run.json").read_text())["status"] == "complete"
 
 
+# Python's own start-up (site and the .pth files of installed packages, before any ikbench code runs) ends
+# with this fatal error when Ctrl-C lands in it: the interpreter's, which no program can handle.
+INTERPRETER_STARTUP = "Fatal Python error: init_import_site"
+
+
 @pytest.mark.parametrize("delay", [0.05, 0.2, 0.5, 1.0, 2.0])
 def test_ctrl_c_in_the_first_seconds_is_one_line_and_130(tmp_path, delay):
     """Ctrl-C (to the process group, as a terminal sends it) while ikbench imports, starts its workers or runs:
-    one line, exit 130, no traceback from ikbench or its worker processes."""
-    out = tmp_path / "run"
-    p = _popen(*SLOW, "--n", "200", "--out", out)
-    time.sleep(delay)
-    os.killpg(p.pid, signal.SIGINT)
-    _, err = p.communicate(timeout=60)
+    one line, exit 130, no traceback from ikbench or its worker processes. On a loaded machine the earliest
+    delay can land inside the interpreter's own start-up, before ikbench's first line; that attempt is made
+    again 50 ms later (at most 5 times), since it tests Python rather than ikbench."""
+    for attempt in range(5):
+        out = tmp_path / f"run{attempt}"
+        p = _popen(*SLOW, "--n", "200", "--out", out)
+        time.sleep(delay + 0.05 * attempt)
+        os.killpg(p.pid, signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+        if not err.startswith(INTERPRETER_STARTUP):
+            break
     assert p.returncode == 130, err
     assert "Traceback" not in err, err
     lines = [x for x in err.splitlines() if x.strip()]
