@@ -28,17 +28,7 @@ def direct_pybullet(adapter, kin, target, q0, seed, max_iters, tol_pos=1e-4, tol
     b, ee, c, joints = body.body, body.ee, body.client, body.joints
     pos = target.p.tolist()
     start = np.asarray(q0, dtype=float).tolist()
-    kwargs = dict(maxNumIterations=int(adapter.max_num_iterations or max_iters),
-                  residualThreshold=float(adapter.residual_threshold),
-                  solver=p.IK_DLS if adapter.solver == "dls" else p.IK_SDLS, physicsClientId=c)
-    if adapter.joint_damping is not None:
-        kwargs["jointDamping"] = [float(adapter.joint_damping)] * kin.dof
-    if not kin.position_only:
-        w, x, y, z = target.quat
-        kwargs["targetOrientation"] = [float(x), float(y), float(z), float(w)]
-    if adapter.limits == "nullspace":
-        kwargs.update(lowerLimits=body.lower, upperLimits=body.upper, jointRanges=body.ranges,
-                      restPoses=body.in_pybullet_order(q0))
+    kwargs = adapter.ik_kwargs(kin, body, target, q0, adapter.max_num_iterations or max_iters)
 
     def call(deadline_ns=None):
         for j, v in zip(joints, start):

@@ -145,11 +145,10 @@ class PyBulletIK(PeerSolver):
     def _build(self, robot):
         return _Body(robot)
 
-    def prepare(self, kin, target, q0, tol_pos=1e-4, tol_rot=1e-3, max_iters=200, *, seed=None, record=True):
-        body = self.model_for(kin)
-        p = body.p
-        q_start = np.array(q0, dtype=float)
-        per_call = self.max_num_iterations or max(1, math.ceil(max_iters / self.calls))
+    def ik_kwargs(self, kin, body, target, q_start, per_call: int) -> dict:
+        """The keyword arguments of one ``calculateInverseKinematics`` with this adapter's settings (its
+        iterations per call, residual, solver, damping, the target's orientation, the null-space lists when
+        it uses them); the direct call of harness/run/direct.py passes the same."""
         kwargs = dict(maxNumIterations=int(per_call), residualThreshold=float(self.residual_threshold),
                       solver=IK_SOLVERS[self.solver], physicsClientId=body.client)
         if self.joint_damping is not None:
@@ -160,6 +159,14 @@ class PyBulletIK(PeerSolver):
         if self.limits == "nullspace":
             kwargs.update(lowerLimits=body.lower, upperLimits=body.upper, jointRanges=body.ranges,
                           restPoses=body.in_pybullet_order(q_start))
+        return kwargs
+
+    def prepare(self, kin, target, q0, tol_pos=1e-4, tol_rot=1e-3, max_iters=200, *, seed=None, record=True):
+        body = self.model_for(kin)
+        p = body.p
+        q_start = np.array(q0, dtype=float)
+        per_call = self.max_num_iterations or max(1, math.ceil(max_iters / self.calls))
+        kwargs = self.ik_kwargs(kin, body, target, q_start, per_call)
         pt = target.p.tolist()
         start = q_start.tolist()
         calc, reset, error = p.calculateInverseKinematics, p.resetJointState, p.error
