@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from robots.errors import UnknownNameError
 
-from .base import REGISTRY, STATUSES, IKResult, Param, Solver, SingularStep, register
+from .base import FAMILIES, REGISTRY, STATUSES, IKResult, Param, Solver, SingularStep, register
 from .loop import DifferentialSolver, error_twist
 from . import jacobian  # noqa: F401  (registers its solvers)
 
@@ -43,5 +43,5 @@ def make(name: str, **params) -> Solver:
     return get_class(name)(**params)
 
 
-__all__ = ["GROUPS", "IKResult", "Param", "REGISTRY", "STATUSES", "DifferentialSolver", "SingularStep", "Solver",
+__all__ = ["FAMILIES", "GROUPS", "IKResult", "Param", "REGISTRY", "STATUSES", "DifferentialSolver", "SingularStep", "Solver",
            "available", "error_twist", "get_class", "make", "names", "register"]

@@ -505,6 +505,17 @@ def _restart(q, lo, hi, rng, restarts, dof):
 
 
 @jit()
+def _next_start(q, starts, lo, hi, rng, k, dof):
+    """The start of search k >= 1 into q: the caller's starts[k] (inside the limits) where given, else a
+    random one (:func:`_restart`)."""
+    if k < starts.shape[0]:
+        for i in range(dof):
+            q[i] = min(hi[i], max(lo[i], starts[k, i]))
+    else:
+        _restart(q, lo, hi, rng, k, dof)
+
+
+@jit()
 def _nearest_turn(x, x0, lo, hi, per):
     """x moved by whole periods ``per`` (a full-turn hinge; 0: none) toward x0 while it stays in [lo, hi]."""
     if per > 0.0:
@@ -516,16 +527,19 @@ def _nearest_turn(x, x0, lo, hi, per):
 
 
 @jit()
-def solve_one(MF, MI, pt, Rt, q0, qstart, cfg, deadline, rng, q_out, info, hist, work, clk):
+def solve_one(MF, MI, pt, Rt, q0, qstart, starts, cfg, deadline, rng, q_out, info, hist, work, clk):
     """A whole solve: damped LM from qstart, then from random configurations until converged or out of budget.
 
     Per iteration: FK, Jacobian and error at q; converged when pos_err <= tol_pos and rot_err <= tol_rot;
     else the Sugihara-damped step (J^T W J + (lambda E + wbar) I) dq = J^T W e with E = e^T W e / 2,
     |dq| scaled to <= max_step, q <- q + dq kept in the limits: a hinge whose range spans at least a full
     turn wraps by 2 pi (the same pose), any other joint stops at its limit (see lm_step for the joints held
-    there). A search restarts from a random configuration (uniform in the middle 60% of each range, every
-    4th restart in the whole range) after search_iters iterations, or after
-    `stall` iterations in a row in which its best E did not fall below `progress` times the previous best. Budget: max_iters iterations in total, max_restarts restarts, and the deadline
+    there). A search ends after search_iters iterations, or, where a later search exists (restarts and
+    iterations left), after `stall` iterations in a row in which its best E did not fall below `progress`
+    times the previous best while it is farther than 10 tolerances from the target: the last search runs to
+    its cap. Search k >= 1 starts at starts[k] when k < starts.shape[0] (a caller's sequence of starts; row 0
+    is not used), else at a random configuration (uniform in the middle 60% of each range, every 4th restart
+    in the whole range). Budget: max_iters iterations in total, max_restarts restarts, and the deadline
     (``deadline``, perf_counter_ns; 0 = none, checked every 8 iterations; an argument of its own, not in
     cfg, so that a caller's settings stay one cached array while every solve has its own deadline).
 
@@ -537,7 +551,8 @@ def solve_one(MF, MI, pt, Rt, q0, qstart, cfg, deadline, rng, q_out, info, hist,
     The first search starts at qstart (q0 itself, or a start the caller computed from it, such as the closed
     form's nearest solution); q0 is the reference of the closest mode. Both are taken within the limits.
 
-    Writes the best-found configuration of the converged search, or the lowest-E q seen, to q_out; info
+    Writes the configuration of the converged search, or the best q seen (the lowest
+    max(pos_err / tol_pos, rot_err / tol_rot), the harness's measure of a best answer), to q_out; info
     gets status, iterations, pos_err, rot_err, restarts of that q. hist (rows >= max_iters + 1, or 0 rows)
     gets per-iteration pos_err, rot_err, |dq|.
     """
@@ -590,7 +605,12 @@ def solve_one(MF, MI, pt, Rt, q0, qstart, cfg, deadline, rng, q_out, info, hist,
         qs[i] = min(hi[i], max(lo[i], q0[i]))
         q[i] = min(hi[i], max(lo[i], qstart[i]))
         best_q[i] = q[i]
-    best_E = math.inf
+    for k in range(1, starts.shape[0]):
+        for i in range(dof):
+            if not abs(starts[k, i]) < math.inf:
+                info[I_STATUS] = -2  # a start that is not finite: the caller raises
+                return
+    best_score = math.inf
     best_pe = math.inf
     best_re = math.inf
     status = ST_MAX_ITERS
@@ -616,8 +636,9 @@ def solve_one(MF, MI, pt, Rt, q0, qstart, cfg, deadline, rng, q_out, info, hist,
             hist[it, 0] = pe
             hist[it, 1] = re
             hist[it, 2] = 0.0
-        if E < best_E and not found:
-            best_E = E
+        score = max(pe / tol_pos, re / tol_rot)
+        if score < best_score and not found:
+            best_score = score
             best_pe = pe
             best_re = re
             for i in range(dof):
@@ -646,7 +667,7 @@ def solve_one(MF, MI, pt, Rt, q0, qstart, cfg, deadline, rng, q_out, info, hist,
             if restarts >= max_restarts or it >= max_iters:
                 break
             restarts += 1
-            _restart(q, lo, hi, rng, restarts, dof)
+            _next_start(q, starts, lo, hi, rng, restarts, dof)
             search_it = 0
             search_best = math.inf
             since_better = 0
@@ -665,11 +686,12 @@ def solve_one(MF, MI, pt, Rt, q0, qstart, cfg, deadline, rng, q_out, info, hist,
         # a search within 10x of the tolerances is not abandoned for slow progress (near a singularity
         # the last digits come linearly), only at its iteration cap
         near = pe <= 10.0 * tol_pos and re <= 10.0 * tol_rot
-        if search_it >= search_iters or (since_better >= stall_n and not near):
-            if restarts >= max_restarts:
+        later = restarts < max_restarts  # a later search exists (iterations too: it < max_iters here)
+        if search_it >= search_iters or (later and since_better >= stall_n and not near):
+            if not later:
                 break
             restarts += 1
-            _restart(q, lo, hi, rng, restarts, dof)
+            _next_start(q, starts, lo, hi, rng, restarts, dof)
             search_it = 0
             search_best = math.inf
             since_better = 0
@@ -724,19 +746,21 @@ def work_size(dof):
 
 
 @jit()
-def solve_single(MF, MI, pt, Rt, q0, qstart, cfg, seed, deadline, q_out, info, hist):
-    """One solve (see solve_one) with its own work buffer; restarts drawn from rng_seed(seed)."""
+def solve_single(MF, MI, pt, Rt, q0, qstart, starts, cfg, seed, deadline, q_out, info, hist):
+    """One solve (see solve_one) with its own work buffer; restarts past the given starts drawn from
+    rng_seed(seed)."""
     work = np.empty(work_size(MI[1]))
     clk = np.zeros(2, np.int64)
     rng = np.empty(6)
     rng_seed(seed, rng)
-    solve_one(MF, MI, pt, Rt, q0, qstart, cfg, deadline, rng, q_out, info, hist, work, clk)
+    solve_one(MF, MI, pt, Rt, q0, qstart, starts, cfg, deadline, rng, q_out, info, hist, work, clk)
 
 
 @jit(parallel=True)
-def solve_many(MF, MI, PT, RT, Q0, QSTART, cfg, deadline, SEEDS, Q_out, INFO):
-    """B independent solves (see solve_one), spread over the threads with prange. Solve b draws its restarts
-    from rng_seed(SEEDS[b]), so it equals solve_single with that seed, whatever the thread count or schedule."""
+def solve_many(MF, MI, PT, RT, Q0, QSTART, STARTS, cfg, deadline, SEEDS, Q_out, INFO):
+    """B independent solves (see solve_one), spread over the threads with prange; solve b's later searches
+    start at STARTS[b] (B, S, dof; S = 0 for none). Solve b draws its other restarts from
+    rng_seed(SEEDS[b]), so it equals solve_single with that seed, whatever the thread count or schedule."""
     B = PT.shape[0]
     nw = work_size(MI[1])
     empty_hist = np.empty((0, 3))
@@ -745,7 +769,8 @@ def solve_many(MF, MI, PT, RT, Q0, QSTART, cfg, deadline, SEEDS, Q_out, INFO):
         clk = np.zeros(2, np.int64)
         rng = np.empty(6)
         rng_seed(SEEDS[b] & 0x7FFFFFFFFFFFFFFF, rng)
-        solve_one(MF, MI, PT[b], RT[b], Q0[b], QSTART[b], cfg, deadline, rng, Q_out[b], INFO[b], empty_hist, work, clk)
+        solve_one(MF, MI, PT[b], RT[b], Q0[b], QSTART[b], STARTS[b], cfg, deadline, rng, Q_out[b], INFO[b],
+                  empty_hist, work, clk)
 
 
 @jit()

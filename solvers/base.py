@@ -18,6 +18,12 @@ from robots.errors import InputError, UnknownNameError
 from robots.spatial import Pose
 
 STATUSES = ("converged", "max_iters", "singular", "unreachable", "error", "timeout")
+FAMILIES = ("analytic", "hybrid", "numerical", "differential", "peer")
+"""What kind of solver each is, shown beside its name wherever its numbers are: ``analytic`` (a closed
+form: every solution, no search), ``hybrid`` (a closed form polished by a numerical search),
+``numerical`` (an iterative search of the project's own outside the differential loop), ``differential``
+(the shared loop of :class:`solvers.loop.DifferentialSolver`: one Jacobian step per iteration) and
+``peer`` (another library, through its adapter)."""
 _new = object.__new__
 _setattr = object.__setattr__
 
@@ -43,6 +49,10 @@ class IKResult:
             solves of the shared loop), or None.
         solutions: (k, dof) every solution a closed-form solver found, nearest to the start first
             (``q`` is the first); None for the other solvers. Not a CSV column.
+        answered: False when the solver gives no answer of its own to report: a library that returns
+            neither its last nor its best iterate when it fails (the Robotics Toolbox's ``ik_LM`` returns
+            its next random restart point). ``q`` is then the start and the errors NaN, and the harness
+            leaves the trial's answer and its errors empty rather than report the start as an answer.
     """
 
     q: np.ndarray
@@ -57,6 +67,7 @@ class IKResult:
     max_dq_raw: float | None = None
     iterates: np.ndarray | None = None
     solutions: np.ndarray | None = None
+    answered: bool = True
 
     def __post_init__(self):
         if self.status not in STATUSES:
@@ -72,7 +83,7 @@ class IKResult:
         _setattr(r, "__dict__", {"q": q, "success": success, "iterations": iterations, "pos_err": pos_err,
                                  "rot_err": rot_err, "status": status, "history": history,
                                  "restarts": restarts, "message": message, "max_dq_raw": None,
-                                 "iterates": None, "solutions": solutions})
+                                 "iterates": None, "solutions": solutions, "answered": True})
         return r
 
     @property
@@ -190,12 +201,16 @@ def register(cls: type["Solver"]) -> type["Solver"]:
     set itself (a subclass of a registered solver that kept its parent's name would replace it).
 
     Raises:
-        TypeError: the class has no ``name`` of its own, or the name is taken.
+        TypeError: the class has no ``name`` of its own, the name is taken, or its ``family`` (its
+            own or inherited) is not one of ``FAMILIES``.
     """
     where = f"{cls.__module__}.{cls.__qualname__}"
     if not (isinstance(cls.__dict__.get("name"), str) and cls.__dict__["name"]):
         inherited = f" (it inherits {cls.name!r})" if cls.name else ""
         raise TypeError(f"solver class {where} has no name of its own{inherited}; set name = \"...\" in the class")
+    if cls.family not in FAMILIES:
+        raise TypeError(f"solver class {where} has family {cls.family!r}; set family = one of "
+                        f"{', '.join(FAMILIES)} in the class")
     if cls.name in REGISTRY:
         old = REGISTRY[cls.name]
         raise TypeError(f"solver {cls.name!r} of {where} is registered already (by {old.__module__}."
@@ -211,8 +226,9 @@ def _same(x):
 class Solver:
     """Base of every IK solver.
 
-    Subclasses set ``name``, ``description``, ``family`` and ``PARAMS``, and implement
-    :meth:`solve` (or, for differential methods, ``step``).
+    Subclasses set ``name``, ``description``, ``family`` (one of ``FAMILIES``) and ``PARAMS``, and
+    implement :meth:`solve` (or, for differential methods, ``step``). A configured solver's
+    ``family`` may differ from its class's (``restarts`` takes its inner solver's).
     """
 
     name: ClassVar[str] = ""
@@ -220,6 +236,10 @@ class Solver:
     family: ClassVar[str] = ""
     PARAMS: ClassVar[dict[str, Param]] = {}
     peer: ClassVar[bool] = False
+    takes_starts: ClassVar[bool] = False
+    """True when ``solve`` takes ``starts=S`` ((m, dof): search k >= 1 starts at S[k]; row 0 is q0's place)
+    and runs its own restart loop over them, so that the harness can hand it every search of a target in
+    one call (:meth:`for_searches`); ``max_iters`` is then the cap over all its searches."""
 
     def __init__(self, **params):
         spec = self.param_spec()
@@ -263,24 +283,35 @@ class Solver:
         raise NotImplementedError
 
     def prepare(self, kin, target: Pose, q0, tol_pos: float = 1e-4, tol_rot: float = 1e-3,
-                max_iters: int = 200, *, seed: int | None = None, record: bool = True):
+                max_iters: int = 200, *, seed: int | None = None, record: bool = True, starts=None):
         """One solve split into (call, finish) so that a benchmark times only what a user of the
         method would call: ``raw = call(deadline_ns)`` is the timed part, ``finish(raw)`` turns its
         answer into an IKResult after the clock has stopped. A peer adapter overrides this to keep
         its conversions (targets into the library's types, its answer back into joint order and
         errors) out of ``call``. By default ``call`` is :meth:`solve` and ``finish`` the identity.
+        ``starts`` (a solver that ``takes_starts``) goes to :meth:`solve` as it is.
         """
-        def call(deadline_ns=None):
-            return self.solve(kin, target, q0, tol_pos, tol_rot, max_iters, seed=seed, record=record,
-                              deadline_ns=deadline_ns)
+        if starts is None:
+            def call(deadline_ns=None):
+                return self.solve(kin, target, q0, tol_pos, tol_rot, max_iters, seed=seed, record=record,
+                                  deadline_ns=deadline_ns)
+        else:
+            def call(deadline_ns=None):
+                return self.solve(kin, target, q0, tol_pos, tol_rot, max_iters, seed=seed, record=record,
+                                  deadline_ns=deadline_ns, starts=starts)
 
         return call, _same
 
-    def with_searches(self, searches: int, max_iters: int):
-        """For a method with its own restart mechanism: (a solver that makes at most ``searches``
-        searches of at most ``max_iters`` iterations each, the iteration cap to pass it); None when
-        the method has none, and the harness restarts it from its own seeded starts instead."""
-        return None
+    def for_searches(self, searches: int, cap: int) -> "Solver":
+        """This solver set to make at most ``searches`` searches of at most ``cap`` iterations each, with no
+        budget of its own beyond that: its own restart and per-search limits (lm-fast's restarts and
+        search_iters, the Robotics Toolbox's slimit and ilimit, restarts' count and attempt_iters) are
+        replaced, and a rule that abandons a stalled search may end one only where a later search exists,
+        so that one search runs to the cap. The harness's protocols ask for it with ``searches=1`` for
+        one search per call, and with more only of a solver that ``takes_starts``. Default: itself
+        (a method without a restart loop makes one search per call, within the ``max_iters`` it is given).
+        """
+        return self
 
     def solve_batch(self, kin, targets, Q0, tol_pos: float = 1e-4, tol_rot: float = 1e-3,
                     max_iters: int = 200, *, seed: int | None = None,

@@ -41,7 +41,7 @@ class CCD(Solver):
 
     name = "ccd"
     description = "cyclic coordinate descent: each joint turned to its best angle, last to first"
-    family = "heuristic"
+    family = "numerical"
     PARAMS = {
         "rot_weight": Param(0.1, nonnegative, ">= 0", "w_o, orientation weight against position [m^2/rad^2]"),
         "order": Param("reverse", one_of(*CCD_ORDERS), " or ".join(CCD_ORDERS), "joint order within a sweep"),

@@ -30,7 +30,6 @@ from .base import (STATUSES, BatchResult, IKResult, Param, Solver, one_of, posit
 from .limits import Wrap
 
 BACKENDS = ("auto", "numba", "python")
-STARTS = ("closed-form", "q0")
 _KIND = {FIXED: _lmkernel.FIXED, HINGE: _lmkernel.HINGE, SLIDE: _lmkernel.SLIDE}
 _EMPTY_HIST = np.empty((0, 3))
 _SEED_MASK = (1 << 63) - 1
@@ -179,9 +178,29 @@ def nonnegative_int(x) -> bool:
     return isinstance(x, (int, np.integer)) and not isinstance(x, bool) and x >= 0
 
 
+def _starts(starts, dof: int):
+    """A caller's start sequence as the kernels take it: (S, dof) float64 in C order (S = 0 for none); the
+    kernels check that the rows they use are finite."""
+    if starts is None:
+        S = _NO_STARTS.get(dof)
+        if S is None:
+            S = _NO_STARTS[dof] = np.empty((0, dof))
+            S.setflags(write=False)
+        return S
+    S = starts if type(starts) is np.ndarray and starts.dtype is _F64 and starts.flags.c_contiguous else \
+        np.ascontiguousarray(starts, dtype=float)
+    if S.ndim != 2 or S.shape[1] != dof:
+        raise InputError(f"starts must be (S, {dof}) finite numbers, got shape {np.shape(starts)}")
+    return S
+
+
+_NO_STARTS: dict[int, np.ndarray] = {}
+
+
 @register
 class FastLM(Solver):
-    """Levenberg-Marquardt with Sugihara's error-dependent damping and random restarts, compiled whole.
+    """Levenberg-Marquardt with Sugihara's error-dependent damping and restarts, compiled whole: the
+    numerical search alone, on every robot.
 
     Iteration: (J^T W J + (lambda E + wbar) I) dq = J^T W e with E = e^T W e / 2 (W selects the task
     rows), |dq| <= max_step, then q <- q + dq kept within the limits: a hinge whose range spans a full
@@ -190,56 +209,53 @@ class FastLM(Solver):
     :func:`solvers._lmkernel.lm_step`). So every iterate and the answer lie within the limits and
     convergence is declared only there.
 
-    Restarts: a search is abandoned after ``search_iters`` iterations, or after ``stall`` iterations in a
-    row in which its best E did not fall below ``progress`` times its previous best. The next one starts
-    from a random configuration drawn from ``seed`` (uniform in the middle 60% of each joint's range,
-    which fewer searches leave through a limit; every 4th restart in the whole range). ``max_iters`` caps
-    the iterations over all searches (a restart costs an FK evaluation, not an iteration); ``restarts``
-    caps the searches after the first; ``deadline_ns`` stops the solve. On failure the lowest-E q found
-    is returned. With ``closest=True`` a converged search does not end the solve: the searches go on
-    within the same budget (restarts and iterations) and the answer is the converged q nearest q0 in
-    joint distance, each full-turn hinge taken in the turn nearest q0 (TRAC-IK's Distance mode, within
-    this solver's searches).
-
-    Start: with ``start="closed-form"`` (default), on a robot with a closed form (:mod:`solvers.analytic`:
-    the UR5e, the Panda at q0's q7, the iiwa7 at q0's arm angle) the first search starts at the closed
-    form's solution within the limits nearest q0, and the iteration polishes it; where the closed form has
-    no solution within the limits there, and on every other robot, it starts at q0. An iteration count of
-    0 means that start already met the tolerances. The answer is re-checked like any other, and the
-    closed form's time is inside the solve's. ``start="q0"`` is the numerical solver alone.
+    Searches: the first starts at q0. A search ends after ``search_iters`` iterations or, where a later
+    search exists, after ``stall`` iterations in a row in which its best E did not fall below ``progress``
+    times its previous best (while it is still farther than 10 tolerances from the target); the last
+    search runs to its cap. Search k >= 1 starts at ``starts[k]`` when the caller gives a sequence of
+    starts (``solve(..., starts=S)``, S (m, dof); row 0 is q0's place and not used: the harness's
+    protocols pass theirs so), else at a random configuration drawn from ``seed`` (uniform in the middle
+    60% of each joint's range, which fewer searches leave through a limit; every 4th restart in the whole
+    range). ``max_iters`` caps the iterations over all searches (a restart costs an FK evaluation, not an
+    iteration); ``restarts`` caps the searches after the first; ``deadline_ns`` stops the solve. On failure
+    the best q found is returned: the lowest max(pos_err / tol_pos, rot_err / tol_rot) over every iterate
+    of every search. With ``closest=True`` a converged search does not end the solve: the searches go on
+    within the same budget (restarts and iterations) and the answer is the converged q nearest q0 in joint
+    distance, each full-turn hinge taken in the turn nearest q0 (TRAC-IK's Distance mode, within this
+    solver's searches).
 
     ``solve_batch`` runs B solves over every core; solve b there equals
     ``solve(..., seed=seed + b)``. Always available and for every robot: the interpreted fallback runs
-    where numba is absent.
+    where numba is absent. ``analytic+lm`` is this solver started at the closed form's nearest solution.
     """
 
     name = "lm-fast"
-    family = "compiled"
+    family = "numerical"
+    takes_starts = True
     description = ("compiled Levenberg-Marquardt (Sugihara damping, limits by active set and 2 pi wrap) with "
-                   "seeded in-kernel restarts, started at the closed form's nearest solution on arms that have "
-                   "one; numba, interpreted fallback")
+                   "seeded in-kernel restarts; numba, interpreted fallback")
     PARAMS = {
         "damping": Param(0.1, positive, "> 0", "lambda: the error-dependent damping lambda E"),
         "wbar": Param(1e-6, positive, "> 0", "wbar: the constant damping that keeps the system definite"),
         "search_iters": Param(30, positive_int, "an integer > 0", "iterations per search before a restart"),
-        "stall": Param(3, positive_int, "an integer > 0", "restart after this many iterations without progress"),
+        "stall": Param(3, positive_int, "an integer > 0",
+                       "restart after this many iterations without progress (where a later search exists)"),
         "progress": Param(0.5, lambda x: positive(x) and x < 1, "in (0, 1)",
                           "a search progresses when its best E falls below this factor times the previous best"),
         "restarts": Param(1000, nonnegative_int, "an integer >= 0",
-                          "most restarts from random configurations (max_iters usually binds first)"),
+                          "most restarts after the first search (max_iters usually binds first)"),
         "max_step": Param(math.inf, lambda x: positive(x) or x == math.inf, "> 0 (inf to disable)",
                           "largest |dq| per iteration [rad]"),
         "closest": Param(False, lambda x: isinstance(x, bool), "True or False",
                          "search on after a success and return the converged q nearest q0"),
-        "start": Param("closed-form", one_of(*STARTS), " or ".join(STARTS),
-                       "first search from the closed form's solution nearest q0 (ur5e, panda, iiwa7), or from q0"),
         "backend": Param("auto", one_of(*BACKENDS), " or ".join(BACKENDS),
                          "kernels: auto (numba when available), numba, or python (interpreted fallback)"),
     }
+    seeded = False  # analytic+lm: the first search starts at the closed form's solution nearest q0
 
     def validate(self) -> None:
         self._K = kernels(self.backend)
-        self._AK = closed_form_kernels("python" if self._K.PURE else "auto") if self.start == "closed-form" else None
+        self._AK = closed_form_kernels("python" if self._K.PURE else "auto") if self.seeded else None
         self.compiled = not self._K.PURE
         cfg = np.zeros(self._K.NCFG)
         cfg[self._K.C_SEARCH_ITERS] = self.search_iters
@@ -274,9 +290,17 @@ class FastLM(Solver):
         self._cfg_cache = (key, cfg)
         return cfg
 
+    def for_searches(self, searches: int, cap: int):
+        """At most ``searches`` searches of at most ``cap`` iterations each (``restarts=searches - 1``,
+        ``search_iters=cap``): one search runs to the cap, since the stall rule ends a search only where a
+        later one exists. Called with ``max_iters = searches * cap`` and the protocol's starts."""
+        if self.restarts == searches - 1 and self.search_iters == cap:
+            return self
+        return type(self)(**dict(self.params, restarts=searches - 1, search_iters=cap))
+
     def solve(self, kin, target: Pose, q0, tol_pos: float = 1e-4, tol_rot: float = 1e-3,
               max_iters: int = 200, *, seed: int | None = None, record: bool = True,
-              deadline_ns: int | None = None) -> IKResult:
+              deadline_ns: int | None = None, starts=None) -> IKResult:
         # The whole solve is one compiled call of a few microseconds, so this wrapper is kept to what
         # the call needs: a cached chain and settings, the output arrays, and the result.
         last = self._last_kin
@@ -287,18 +311,20 @@ class FastLM(Solver):
             raise InputError(f"q0 must have shape ({pk.dof},), got {np.shape(q0)}")
         cached = self._cfg_cache  # one attribute read: safe when threads share the solver
         cfg = cached[1] if cached[0] == (tol_pos, tol_rot, max_iters) else self._cfg(tol_pos, tol_rot, max_iters)
+        S = _starts(starts, pk.dof)
         q = np.empty(pk.dof)
         start = q0
         if pk.kind >= 0 and self._AK is not None and self._AK.nearest(pk.G, target.p, target.R, q0, pk.kind, q) > 0:
             start = q  # the closed form's nearest solution; the kernel copies it before it writes q
         info = np.empty(_NINFO)
         hist = np.empty((max_iters + 1, 3)) if record else _EMPTY_HIST
-        self._K.solve_single(pk.MF, pk.MI, target.p, target.R, q0, start, cfg,
+        self._K.solve_single(pk.MF, pk.MI, target.p, target.R, q0, start, S, cfg,
                              seed & _SEED_MASK if type(seed) is int else _seed63(seed),
                              0.0 if deadline_ns is None else _deadline(deadline_ns), q, info, hist)
         code, it, pe, re, restarts = info.tolist()
         if code < 0:
-            raise InputError(f"q0 must be finite, got {q0.tolist()}")
+            raise InputError(f"q0 must be finite, got {q0.tolist()}" if code == -1 else
+                             "starts must be (S, dof) finite numbers; a row has a value that is not finite")
         it = int(it)
         return IKResult.of(q, code == 0, it, pe, re, STATUSES[int(code)], hist[:it + 1] if record else None,
                            int(restarts))
@@ -308,25 +334,25 @@ class FastLM(Solver):
         self._last_kin = (weakref.ref(kin), pk)
         return pk
 
-    def with_searches(self, searches: int, max_iters: int):
-        """Its in-kernel restarts bounded to ``searches`` searches: one search of up to ``max_iters``
-        iterations, or ``searches`` searches of at most ``min(search_iters, max_iters)`` each."""
-        if searches == 1:
-            return type(self)(**dict(self.params, restarts=0, search_iters=max_iters)), max_iters
-        return (type(self)(**dict(self.params, restarts=searches - 1, search_iters=min(self.search_iters, max_iters))),
-                searches * max_iters)
-
     def solve_batch(self, kin, targets, Q0, tol_pos: float = 1e-4, tol_rot: float = 1e-3,
-                    max_iters: int = 200, *, seed: int | None = None, deadline_ns: int | None = None):
+                    max_iters: int = 200, *, seed: int | None = None, deadline_ns: int | None = None,
+                    starts=None):
         """B solves in one compiled call over every core (numba prange); result b equals
-        ``solve(kin, targets[b], Q0[b], ..., seed=seed + b)``, or ``seed=seed[b]`` when ``seed`` is (B,)
-        integers (the harness passes each trial's own seed). Returns a :class:`solvers.base.BatchResult`."""
+        ``solve(kin, targets[b], Q0[b], ..., seed=seed + b, starts=starts[b])``, or ``seed=seed[b]`` when
+        ``seed`` is (B,) integers (the harness passes each trial's own seed); ``starts`` (B, S, dof) or None.
+        Returns a :class:`solvers.base.BatchResult`."""
         pk = packed_for(kin)
         P, R = stack_targets(targets)
         B = P.shape[0]
         Q0 = np.array(Q0, dtype=float, order="C")
         if Q0.shape != (B, pk.dof) or not np.all(np.isfinite(Q0)):
             raise InputError(f"Q0 must be ({B}, {pk.dof}) finite numbers, got shape {Q0.shape}")
+        if starts is None:
+            S = np.empty((B, 0, pk.dof))
+        else:
+            S = np.ascontiguousarray(starts, dtype=float)
+            if S.ndim != 3 or S.shape[0] != B or S.shape[2] != pk.dof or not np.all(np.isfinite(S[:, 1:])):
+                raise InputError(f"starts must be ({B}, S, {pk.dof}) finite numbers, got shape {np.shape(starts)}")
         cfg = self._cfg(tol_pos, tol_rot, max_iters)
         P.setflags(write=False)  # read-only like a Pose's arrays: one compiled solve_one serves both paths
         R.setflags(write=False)
@@ -334,21 +360,43 @@ class FastLM(Solver):
         info = np.empty((B, self._K.NINFO))
         t0 = time.perf_counter_ns()
         seeds = batch_seeds(seed, B)
-        starts = Q0
+        first = Q0
         if pk.kind >= 0 and self._AK is not None:
-            starts = np.empty((B, pk.dof))
+            first = np.empty((B, pk.dof))
             counts = np.empty(B, dtype=np.int64)
-            self._AK.nearest_many(pk.G, P, R, Q0, pk.kind, starts, counts)
+            self._AK.nearest_many(pk.G, P, R, Q0, pk.kind, first, counts)
             none = counts <= 0
-            starts[none] = Q0[none]
-        self._K.solve_many(pk.MF, pk.MI, P, R, Q0, starts, cfg, 0.0 if deadline_ns is None else _deadline(deadline_ns),
-                           seeds, Q, info)
+            first[none] = Q0[none]
+        self._K.solve_many(pk.MF, pk.MI, P, R, Q0, first, S, cfg,
+                           0.0 if deadline_ns is None else _deadline(deadline_ns), seeds, Q, info)
         elapsed = (time.perf_counter_ns() - t0) * 1e-9
         codes = info[:, 0].astype(np.int64)
         status = np.asarray(STATUSES, dtype=object)[codes]
         return BatchResult(q=Q, success=codes == 0, iterations=info[:, 1].astype(np.int64),
                            pos_err=info[:, 2].copy(), rot_err=info[:, 3].copy(), status=status,
                            restarts=info[:, 4].astype(np.int64), time_s=elapsed)
+
+
+@register
+class AnalyticLM(FastLM):
+    """The closed form polished by lm-fast's search (family hybrid): on a robot with a closed form
+    (:mod:`solvers.analytic`: the UR5e, the Panda at q0's q7, the iiwa7 at q0's arm angle) the first search
+    starts at the closed form's solution within the limits nearest q0, and the LM iteration polishes it;
+    where the closed form has no solution within the limits there, it starts at q0, and every later search
+    is lm-fast's. An iteration count of 0 means that the closed form's answer already met the tolerances.
+    The closed form's time is inside the solve's, and the answer is re-checked like any other. Robots
+    without a closed form are not supported: there it would be lm-fast under another name.
+    """
+
+    name = "analytic+lm"
+    family = "hybrid"
+    description = ("the closed form's solution nearest q0 (ur5e, panda, iiwa7) polished by lm-fast's compiled "
+                   "Levenberg-Marquardt, lm-fast's searches after it")
+    seeded = True
+
+    def supports(self, kin):
+        arm, why = arm_of(kin)
+        return (True, "") if arm is not None else (False, f"no closed form to start from: {why}")
 
 
 def warmup(backend: str = "auto") -> dict:
@@ -368,6 +416,7 @@ def warmup(backend: str = "auto") -> dict:
     target = Pose(kin.fk(robot.home)[0], np.eye(3))
     solver.solve(kin, target, robot.home, seed=0)
     solver.solve_batch(kin, [target], robot.home[None], seed=0)
+    solver.solve(kin, target, robot.home, seed=0, starts=np.array([robot.home, robot.home]))
     chain_fk_jacobian(kin, robot.home[None], backend)
     seconds = time.perf_counter() - t0
     hits = misses = 0

@@ -75,8 +75,10 @@ def _count_ok(x) -> bool:
 class Restarts(Solver):
     """Reruns an inner solver from fresh random configurations until it succeeds or a budget runs out.
 
-    Attempt 0 starts from q0; attempt k >= 1 from a configuration drawn uniformly within the
-    joint limits by ``numpy.random.default_rng(seed)``, so the same seed gives the same sequence.
+    Attempt 0 starts from q0; attempt k >= 1 from ``starts[k]`` when a sequence of starts is given
+    (``solve(..., starts=S)``, as the harness's protocols give theirs), else from a configuration drawn
+    uniformly within the joint limits by ``numpy.random.default_rng(seed)``, so the same seed gives the
+    same sequence.
     Each attempt runs the inner solver with min(max_iters, ``attempt_iters``) iterations (per
     attempt, as the Robotics Toolbox's ``ilimit``), a seed drawn from the same generator, and a deadline that is the
     earlier of the caller's ``deadline_ns`` and the start plus ``time_budget``. The loop stops at
@@ -112,7 +114,8 @@ class Restarts(Solver):
 
     name = "restarts"
     description = "reruns an inner solver (default lm) from seeded random starts until it succeeds"
-    family = "wrapper"
+    family = "differential"  # its default inner solver's; a configured one takes its inner solver's family
+    takes_starts = True
     PARAMS = {
         "inner": Param("lm", lambda x: isinstance(x, str), "the name of a registered solver other than 'restarts'",
                        "the solver to restart"),
@@ -139,6 +142,7 @@ class Restarts(Solver):
         if self.inner not in REGISTRY:
             raise UnknownNameError("inner solver", self.inner, [n for n in REGISTRY if n != self.name])
         self._inner = REGISTRY[self.inner](**(self.inner_params or {}))
+        self.family = self._inner.family
 
     @property
     def inner_solver(self) -> Solver:
@@ -148,14 +152,20 @@ class Restarts(Solver):
     def supports(self, kin):
         return self._inner.supports(kin)
 
-    def with_searches(self, searches: int, max_iters: int):
-        """Its restarts bounded to ``searches`` attempts of at most ``max_iters`` iterations each."""
-        return (type(self)(**dict(self.params, count=searches - 1, attempt_iters=min(self.attempt_iters, max_iters))),
-                max_iters)
+    def for_searches(self, searches: int, cap: int):
+        """At most ``searches`` attempts (``count=searches - 1``) of at most ``cap`` iterations each
+        (``attempt_iters=cap``), its inner solver set to one search of the cap."""
+        variant = type(self)(**dict(self.params, count=searches - 1, attempt_iters=cap))
+        variant._inner = self._inner.for_searches(1, cap)
+        return variant
 
     def solve(self, kin, target, q0, tol_pos=1e-4, tol_rot=1e-3, max_iters=200, *, seed=None, record=True,
-              deadline_ns=None):
+              deadline_ns=None, starts=None):
         rng = np.random.default_rng(seed)
+        if starts is not None:
+            starts = np.asarray(starts, dtype=float)
+            if starts.ndim != 2 or starts.shape[1] != kin.dof or not np.all(np.isfinite(starts)):
+                raise InputError(f"starts must be (m, {kin.dof}) finite numbers, got shape {starts.shape}")
         lo, hi = kin.joint_limits[:, 0], kin.joint_limits[:, 1]
         start = time.perf_counter_ns()
         budget_end = start + int(self.time_budget * 1e9) if math.isfinite(self.time_budget) else None
@@ -219,7 +229,7 @@ class Restarts(Solver):
                 break
             if attempts > self.count or (budget_end is not None and now > budget_end):
                 break
-            qk = rng.uniform(lo, hi)
+            qk = np.clip(starts[attempts], lo, hi) if starts is not None and attempts < len(starts) else rng.uniform(lo, hi)
         if best.success:
             status, message = "converged", best.message
         elif caller_timeout:

@@ -62,7 +62,8 @@ def hit(seed, every: int) -> bool:
 
 
 class _Faulty(DLS):
-    family = "test-fault"
+    family = "numerical"
+    test_fault = True  # a stand-in for a broken solver, left out of the sweeps over every solver
     every = 2
 
     def solve(self, kin, target, q0, tol_pos=1e-4, tol_rot=1e-3, max_iters=200, *, seed=None, record=True,
@@ -128,12 +129,29 @@ class Dies(_Faulty):
 
 
 @register
+class Late(DLS):
+    """DLS that ignores its deadline and answers after a 2 ms sleep: under --protocol time with a smaller
+    budget, a good answer that comes too late."""
+
+    name = "test-late"
+    description = "test fault: damped least squares without a deadline, after a 2 ms sleep"
+    family = "numerical"
+    test_fault = True  # a stand-in for a broken solver, left out of the sweeps over every solver
+
+    def solve(self, kin, target, q0, tol_pos=1e-4, tol_rot=1e-3, max_iters=200, *, seed=None, record=True,
+              deadline_ns=None):
+        time.sleep(0.002)
+        return super().solve(kin, target, q0, tol_pos, tol_rot, max_iters, seed=seed, record=record)
+
+
+@register
 class Slow(DLS):
     """DLS that sleeps a little before every solve: gives the kill-and-resume test time to kill."""
 
     name = "fault-slow"
     description = "test fault: damped least squares after a 20 ms sleep"
-    family = "test-fault"
+    family = "numerical"
+    test_fault = True  # a stand-in for a broken solver, left out of the sweeps over every solver
 
     def solve(self, *args, **kwargs):
         time.sleep(0.02)
@@ -164,7 +182,8 @@ class LeavesLimits(_Faulty):
 class PlanarOnly(DLS):
     name = "test-planar-only"
     description = "test solver: damped least squares that supports only robots of at most 3 joints"
-    family = "test-fault"
+    family = "numerical"
+    test_fault = True  # a stand-in for a broken solver, left out of the sweeps over every solver
 
     def supports(self, kin):
         if kin.dof > 3:
@@ -176,7 +195,8 @@ class PlanarOnly(DLS):
 class Unavailable(DLS):
     name = "test-unavailable"
     description = "test solver: never available (its library is 'not installed')"
-    family = "test-fault"
+    family = "numerical"
+    test_fault = True  # a stand-in for a broken solver, left out of the sweeps over every solver
 
     @classmethod
     def available(cls):

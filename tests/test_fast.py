@@ -341,7 +341,7 @@ def test_full_turn_hinge_wraps_instead_of_stopping_at_its_limit(kins):
     beyond = q0.copy()
     beyond[0] += 0.2
     target = robots.Pose(*kin.robot.chain().fk(beyond))
-    r = solvers.make("lm-fast", restarts=0, start="q0").solve(kin, target, q0, TOL_POS, TOL_ROT, 100, seed=0)
+    r = solvers.make("lm-fast", restarts=0).solve(kin, target, q0, TOL_POS, TOL_ROT, 100, seed=0)
     assert r.success and r.restarts == 0 and mujoco_ok(kin, target, r.q)
     assert r.q[0] == pytest.approx(beyond[0] - 2 * np.pi, abs=1e-4)
     pk = fast.packed_for(kins["panda"])
@@ -357,12 +357,13 @@ def test_empty_batch_gives_an_empty_result(kins):
 
 
 def test_closed_form_start_is_the_nearest_solution_polished(kins):
-    """start="closed-form": on the UR5e the answer is the closed form's solution nearest q0 (every UR5e
-    target has its solutions within the limits), met at iteration 0; on the iiwa7 it is the solution at
-    q0's arm angle where one lies within the limits, and otherwise the numerical solve from q0 bit for bit;
-    compiled and interpreted agree; a robot without a closed form starts at q0 either way."""
+    """analytic+lm: on the UR5e the answer is the closed form's solution nearest q0 (every UR5e target has
+    its solutions within the limits), met at iteration 0; on the iiwa7 it is the solution at q0's arm angle
+    where one lies within the limits, and otherwise lm-fast's numerical solve from q0 bit for bit; compiled
+    and interpreted agree; a robot without a closed form is not supported (it would be lm-fast renamed)."""
     analytic = solvers.make("analytic")
-    seeded, plain = solvers.make("lm-fast"), solvers.make("lm-fast", start="q0")
+    seeded, plain = solvers.make("analytic+lm"), solvers.make("lm-fast")
+    assert (seeded.family, plain.family) == ("hybrid", "numerical")
     kin = kins["ur5e"]
     targets, Q0 = reachable(kin, 40, seed=11)
     for i, (t, q0) in enumerate(zip(targets, Q0)):
@@ -372,7 +373,7 @@ def test_closed_form_start_is_the_nearest_solution_polished(kins):
         assert np.abs(r.q - a.q).max() <= 1e-12
     kin = kins["iiwa7"]
     targets, Q0 = reachable(kin, 60, seed=12)
-    python = solvers.make("lm-fast", backend="python")
+    python = solvers.make("analytic+lm", backend="python")
     kinds = set()
     for i, (t, q0) in enumerate(zip(targets, Q0)):
         r = seeded.solve(kin, t, q0, TOL_POS, TOL_ROT, BUDGET, seed=i)
@@ -391,23 +392,49 @@ def test_closed_form_start_is_the_nearest_solution_polished(kins):
             assert (rp.status, rp.iterations, rp.restarts) == (r.status, r.iterations, r.restarts)
             assert np.abs(rp.q - r.q).max() <= 1e-9
     assert kinds == {"closed form", "numerical"}
-    kin = kins["planar3"]
-    targets, Q0 = reachable(kin, 10, seed=13)
-    for i, (t, q0) in enumerate(zip(targets, Q0)):
-        r, p = (s.solve(kin, t, q0, TOL_POS, TOL_ROT, BUDGET, seed=i) for s in (seeded, plain))
-        assert np.array_equal(r.q, p.q) and r.iterations == p.iterations
+    assert seeded.supports(kins["planar3"]) == (False, "no closed form to start from: no closed form for planar3")
+    assert plain.supports(kins["planar3"]) == (True, "")
 
 
 def test_closed_form_start_keeps_the_input_checks(kins):
-    """A q0 that is not finite is still one InputError with the closed-form start, and a bad start value
-    is refused naming the choices."""
+    """A q0 that is not finite is still one InputError with the closed-form start; lm-fast itself has no
+    closed-form start to ask for; analytic+lm's batch starts at the closed form too."""
     kin = kins["ur5e"]
     t = robots.Pose(*kin.fk(kin.home))
     q0 = kin.home.copy()
     q0[2] = np.nan
     with pytest.raises(InputError, match="q0 must be finite"):
-        solvers.make("lm-fast").solve(kin, t, q0)
-    with pytest.raises(InputError, match="closed-form or q0"):
-        solvers.make("lm-fast", start="analytic")
-    batch = solvers.make("lm-fast").solve_batch(kin, [t, t], np.stack([kin.home, kin.home]), seed=0)
+        solvers.make("analytic+lm").solve(kin, t, q0)
+    with pytest.raises(InputError, match="unknown parameter of solver 'lm-fast': 'start'"):
+        solvers.make("lm-fast", start="closed-form")
+    batch = solvers.make("analytic+lm").solve_batch(kin, [t, t], np.stack([kin.home, kin.home]), seed=0)
     assert batch.success.all() and (batch.iterations == 0).all()
+
+
+@pytest.mark.parametrize("backend", ["python", "numba"])
+def test_the_kernel_reads_no_work_memory_before_writing_it(kins, backend):
+    """solve_one gives the same answer whatever its work buffer held before (zeros, NaN, huge values):
+    a read of memory the solve did not write first would change it, or turn it into an error, and would
+    make a compiled solve differ from call to call."""
+    if backend == "numba" and not fast.numba_available():
+        pytest.skip("numba not installed")
+    K = fast.kernels(backend)
+    kin = kins["panda"]
+    pk = fast.packed_for(kin)
+    targets, Q0 = reachable(kin, 6, seed=21)
+    lm = solvers.make("lm-fast").for_searches(4, 30)
+    cfg = lm._cfg(TOL_POS, TOL_ROT, 4 * 30)
+    rng_q = np.random.default_rng(22)
+    for t, q0 in zip(targets, Q0):
+        starts = np.array([q0] + [kin.robot.random_q(rng_q) for _ in range(3)])
+        got = []
+        for fill in (0.0, np.nan, 1e300, -7.0):
+            work = np.full(K.work_size(pk.dof), fill)
+            rng = np.empty(6)
+            K.rng_seed(5, rng)
+            q, info = np.empty(pk.dof), np.empty(K.NINFO)
+            K.solve_one(pk.MF, pk.MI, t.p, t.R, q0, q0, starts, cfg, 0.0, rng, q, info, np.empty((0, 3)), work,
+                        np.zeros(2, np.int64))
+            got.append((q.tolist(), info.tolist()))
+        assert all(g == got[0] for g in got[1:])
+        assert got[0][1][0] in (0, 1)  # converged or out of iterations, never an error

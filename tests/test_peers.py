@@ -341,7 +341,8 @@ def test_unreachable_target_is_not_reported_as_success():
             continue
         res = solvers.make(peer).solve(kin, target, robot.home, max_iters=60, seed=0)
         assert not res.success and res.status in ("max_iters", "error"), (peer, res.status)
-        assert res.pos_err > 1.0 and np.all(np.isfinite(res.q))
+        assert np.all(np.isfinite(res.q))
+        assert res.pos_err > 1.0 if res.answered else np.isnan(res.pos_err), peer  # rtb-lm keeps no answer
         ran += 1
     if not ran:
         pytest.skip("no peer installed (pip install 'ikbench[peers]')")
@@ -382,24 +383,26 @@ def test_rtb_failed_solve_returns_the_start_after_slimit_searches():
     assert e.restarts == 3 and not e.success
 
 
-def test_rtb_with_searches_bounds_its_searches_and_iterations():
-    """with_searches(s, n): rtb itself makes at most s searches of at most n iterations each."""
+def test_rtb_for_searches_sets_its_searches_and_iterations():
+    """for_searches(s, n): rtb itself makes at most s searches of n iterations each; one search gets the
+    whole cap; a failed solve reports no answer (ik_LM returns a random restart point, not an iterate)."""
     solver = peer_or_skip("rtb-lm")
     robot = robots.load("panda")
     kin = robot.kinematics()
-    variant, max_iters = solver.with_searches(3, 20)
-    assert (variant.slimit, variant.ilimit, max_iters) == (3, 20, 20)
-    assert solver.with_searches(5, 200)[0].ilimit == 30  # never above the solver's own ilimit
-    assert solver.with_searches(1, 200)[0].ilimit == 200  # a single search gets the whole cap, as lm-fast's does
+    variant = solver.for_searches(3, 20)
+    assert (variant.slimit, variant.ilimit) == (3, 20)
+    assert (solver.for_searches(1, 200).ilimit, solver.for_searches(1, 200).slimit) == (200, 1)
     far = robots.Pose(np.array([0.95, 0.0, 0.1]), np.eye(3))
-    res = variant.solve(kin, far, robot.home, max_iters=max_iters, seed=1)
-    assert res.restarts == 2 and not res.success
+    res = variant.solve(kin, far, robot.home, max_iters=20, seed=1)
+    assert res.restarts == 2 and not res.success and not res.answered
+    assert np.array_equal(res.q, robot.home) and np.isnan(res.pos_err)
     assert res.iterations <= 3 * (20 + 1)  # rtb counts one more per failed search
     rng = np.random.default_rng(3)
     for _ in range(20):
         p, R = kin.fk(robot.random_q(rng))
-        res = variant.solve(kin, robots.Pose(p, R), robot.random_q(rng), max_iters=max_iters, seed=2)
+        res = variant.solve(kin, robots.Pose(p, R), robot.random_q(rng), max_iters=20, seed=2)
         assert 0 <= res.restarts <= 2
+        assert res.answered == res.success
 
 
 def test_rtb_with_a_seed_is_deterministic_across_calls():

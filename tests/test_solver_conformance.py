@@ -137,6 +137,9 @@ def test_unreachable_target_is_never_a_success(name, robot):
 TARGETS_SEED = 12345
 FLOORS = {
     # (solver, robot): (N targets, floor on the success rate)
+    ('analytic+lm', 'iiwa7'): (200, 0.99),  # measured 200/200
+    ('analytic+lm', 'panda'): (200, 0.96),  # measured 199/200
+    ('analytic+lm', 'ur5e'): (200, 0.99),  # measured 200/200
     ('alt-jacobian', 'gen3'): (100, 0.89),  # measured 92/100
     ('alt-jacobian', 'iiwa7'): (100, 0.86),  # measured 89/100
     ('alt-jacobian', 'panda'): (100, 0.72),  # measured 75/100

@@ -172,7 +172,7 @@ def _supported(robot):
     out = []
     for name in solvers.names():
         cls = solvers.get_class(name)
-        if cls.family == "test-fault" or not cls.available()[0]:
+        if getattr(cls, "test_fault", False) or not cls.available()[0]:
             continue
         s = cls()
         if s.supports(kin)[0]:
@@ -182,7 +182,8 @@ def _supported(robot):
 
 @pytest.mark.parametrize("robot", _robots_for("unreachable"))
 def test_unreachable_suite_never_produces_nan_for_any_solver(loaded, robot):
-    """Every available solver returns a finite q and finite errors on unreachable targets, and never succeeds."""
+    """Every available solver returns a finite q and finite errors on unreachable targets, and never succeeds;
+    a library that returns no answer of its own says so (answered False, errors NaN) instead."""
     r = loaded[robot]
     kin, pairs = _supported(r)
     assert pairs
@@ -191,6 +192,9 @@ def test_unreachable_suite_never_produces_nan_for_any_solver(loaded, robot):
         for name, s in pairs:
             res = s.solve(kin, t.target, t.q0, max_iters=30, seed=t.seed)
             assert np.all(np.isfinite(res.q)), name
+            if not res.answered:
+                assert not res.success and np.isnan(res.pos_err) and np.isnan(res.rot_err), name
+                continue
             assert np.isfinite(res.pos_err) and np.isfinite(res.rot_err), name
             p, _ = check.fk(res.q)
             assert np.linalg.norm(p - t.target.p) > 1e-3, name  # the FK re-check: no success here

@@ -229,6 +229,13 @@ def result(kin, target, q, tol_pos, tol_rot, iterations, *, stopped="max_iters",
                     message=message)
 
 
+def no_answer(q0, iterations: int, restarts: int = 0, message: str = "") -> IKResult:
+    """A failed solve of a library that returned no answer of its own (``IKResult.answered`` False): q is
+    the start, the errors NaN, so that the harness reports no answer rather than the start as one."""
+    return IKResult(q=np.array(q0, dtype=float), success=False, iterations=int(iterations), pos_err=math.nan,
+                    rot_err=math.nan, status="max_iters", restarts=int(restarts), message=message, answered=False)
+
+
 def error_result(kin, target, q0, exc: BaseException, iterations: int = 0) -> IKResult:
     """Status "error" at the start configuration, with the peer's exception as the message."""
     q = np.array(q0, dtype=float)

@@ -17,13 +17,17 @@ Settings and why:
   ``ik_LM`` takes no seed, so a solve with a seed first calls C's ``srand`` with it (folded to
   32 bits): the restarts, and so the answer, are then a function of the seed. One ``ik_LM``
   call per solve, as a user makes it; ``IKResult.restarts`` is the searches rtb used, minus one.
-  :meth:`RtbLM.with_searches` gives the variant with ``slimit`` searches of at most
-  ``max_iters`` iterations each, so that rtb's own restarts stand in for the harness's.
+- Under the harness's protocols rtb makes one search per call (:meth:`RtbLM.for_searches`:
+  ``slimit=1``, ``ilimit`` the protocol's per-search cap), and the harness restarts it from its
+  own seeded starts like every solver without a start sequence of its own: ``ik_LM`` accepts only
+  one q0 (its C++ restarts draw their own), so one call per search is how a user gives it a
+  sequence of starts.
 - ``max_iters`` caps the iterations of each search: ``ilimit`` is min(ilimit, max_iters).
   rtb's C++ call cannot be interrupted, so a deadline does not stop it.
 - When every search fails, ik_LM returns neither its last iterate nor its best one but the next
-  random restart point (it counts ilimit + 1 iterations and slimit + 1 searches for it). The
-  adapter returns the start q0 then, and its errors are those of the start.
+  random restart point (it counts ilimit + 1 iterations and slimit + 1 searches for it), and its
+  C++ loop keeps no other. The adapter then reports no answer (``IKResult.answered`` False): the
+  trial's answer and errors stay empty rather than show the start or a random point as rtb's.
 - What is timed (:meth:`RtbLM.prepare`): ``srand`` and the ``ik_LM`` call. The target as a
   read-only 4x4 array, q0 clipped and in the ETS's joint order, the tolerance, and the answer's
   errors by MuJoCo FK are prepared or computed outside it.
@@ -38,7 +42,7 @@ import numpy as np
 from robots.chain import FIXED
 
 from ..base import Param, positive_int, register
-from ._common import PeerSolver, result
+from ._common import PeerSolver, no_answer, result
 
 _SRAND = None
 
@@ -94,11 +98,12 @@ class RtbLM(PeerSolver):
     def _build(self, robot):
         return _Model(robot)
 
-    def with_searches(self, searches: int, max_iters: int):
-        """rtb-lm with ``slimit=searches`` and the cap to pass it: one search gets the whole cap (as every
-        solver's single search does), several get ``ilimit=min(ilimit, max_iters)`` each."""
-        ilimit = max(1, int(max_iters if searches == 1 else min(self.ilimit, max_iters)))
-        return type(self)(**dict(self.params, ilimit=ilimit, slimit=int(searches))), int(max_iters)
+    def for_searches(self, searches: int, cap: int):
+        """rtb-lm with ``slimit=searches`` searches of ``ilimit=cap`` iterations each (the protocols ask for
+        one: the harness gives each search its start)."""
+        if self.ilimit == cap and self.slimit == searches:
+            return self
+        return type(self)(**dict(self.params, ilimit=int(cap), slimit=int(searches)))
 
     def prepare(self, kin, target, q0, tol_pos=1e-4, tol_rot=1e-3, max_iters=200, *, seed=None, record=True):
         m = self.model_for(kin)
@@ -122,11 +127,12 @@ class RtbLM(PeerSolver):
 
         def finish(sol):
             q_ans = np.asarray(sol.q, dtype=float)
-            if not sol.success or not np.all(np.isfinite(q_ans)):
-                q_ans = q_ets  # rtb returns a fresh random q, not its last iterate, when every search fails
+            restarts = min(int(sol.searches), slimit) - 1
+            if not sol.success or not np.all(np.isfinite(q_ans)):  # a fresh random q, not an iterate of rtb's
+                return no_answer(q_start, int(sol.iterations), restarts,
+                                 "ik_LM failed; it returns its next random restart point, not an iterate")
             q = np.empty(kin.dof)
             q[m.perm] = q_ans
-            return result(kin, target, q, tol_pos, tol_rot, int(sol.iterations),
-                          restarts=min(int(sol.searches), slimit) - 1)
+            return result(kin, target, q, tol_pos, tol_rot, int(sol.iterations), restarts=restarts)
 
         return call, finish
