@@ -76,10 +76,11 @@ def test_report_prints_the_table_sorted_by_robot_then_success_rate(quick_run, ca
     lines = text.splitlines()
     assert lines[0].startswith(f"run {out}: seed 0, n 20")
     header = lines[1].split()
-    assert header[:5] == ["robot", "solver", "suite", "n", "success"]
+    assert header[:6] == ["robot", "solver", "family", "suite", "n", "success"]
     rows = [line.split() for line in lines[3:] if line and not line.startswith("skipped")]
     assert len(rows) == 9  # panda: dls x 3 suites; planar2: dls, test-planar-only x 3
-    keys = [(r[0], -float(r[4])) for r in rows]
+    assert {r[2] for r in rows if r[1] == "dls"} == {"differential"}
+    keys = [(r[0], -float(r[5])) for r in rows]
     assert keys == sorted(keys)
     assert "skipped test-planar-only on panda: supports at most 3 joints, panda has 7" in text
 

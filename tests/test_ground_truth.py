@@ -18,7 +18,7 @@ import pytest
 
 import robots
 import solvers
-from harness.run import config, loop
+from harness.run import config, loop, protocol
 from harness.task import suites
 from harness.task.branches import BranchOracle, _wrap, count_flips
 from robots import Pose
@@ -144,7 +144,7 @@ def test_no_closed_form_no_oracle():
         assert not o.applies and o.why == f"no closed form for {name}"
 
 
-RUN_SOLVERS = ("analytic", "lm-fast", 'lm-fast(start="q0")', 'lm-fast(closest=true, start="q0")', "dls")
+RUN_SOLVERS = ("analytic", "analytic+lm", "lm-fast", "lm-fast(closest=true)", "dls")
 
 
 @pytest.fixture(scope="module")
@@ -197,12 +197,12 @@ def test_seed_gap_is_zero_for_analytic_and_never_negative(run):
 
 
 def test_closest_lands_nearer_the_start(run):
-    """The numerical lm-fast (start="q0") with closest=true: on the UR5e (no family) a seed_gap at most
-    lm-fast's on every target; on every arm 0 on most targets and a median at most lm-fast's."""
+    """The numerical lm-fast with closest=true: on the UR5e (no family) a seed_gap at most lm-fast's on every
+    target; on every arm 0 on most targets and a median at most lm-fast's."""
     rows, _ = run
     for robot in ARMS:
-        base = _gaps(rows, robot, 'lm-fast(start="q0")')
-        near = _gaps(rows, robot, 'lm-fast(closest=true, start="q0")')
+        base = _gaps(rows, robot, "lm-fast")
+        near = _gaps(rows, robot, "lm-fast(closest=true)")
         both = sorted(set(base) & set(near))
         assert len(both) >= 25
         if robot == "ur5e":
@@ -213,10 +213,10 @@ def test_closest_lands_nearer_the_start(run):
 
 
 def test_closed_form_start_lands_on_the_nearest_solution(run):
-    """lm-fast's default start, the closed form's solution nearest q0, is polished and returned: on the
-    UR5e (every target has its solutions within the limits) a seed_gap of 0 on every target."""
+    """analytic+lm's start, the closed form's solution nearest q0, is polished and returned: on the UR5e
+    (every target has its solutions within the limits) a seed_gap of 0 on every target."""
     rows, _ = run
-    gaps = _gaps(rows, "ur5e", "lm-fast")
+    gaps = _gaps(rows, "ur5e", "analytic+lm")
     assert len(gaps) == 30
     assert max(gaps.values()) <= 1e-6
 
@@ -255,12 +255,14 @@ def test_closest_never_lands_farther_than_the_first_success(name):
     every arm its answer is at least as near q0 as the default's, and both succeed where the default does."""
     for robot in ARMS:
         kin = _kin(robot)
-        base, cap = solvers.make(name).with_searches(10, 200)
-        near, _ = solvers.make(name, closest=True).with_searches(10, 200)
+        base = solvers.make(name).for_searches(10, 200)
+        near = solvers.make(name, closest=True).for_searches(10, 200)
+        cap = 10 * 200
         for i in range(15):
             t = suites.trial("reachable", kin.robot, i, 0)
-            a = base.solve(kin, t.target, t.q0, seed=t.seed, max_iters=cap)
-            b = near.solve(kin, t.target, t.q0, seed=t.seed, max_iters=cap)
+            S = protocol.starts(kin.robot, t.q0, t.seed, 0, 10)
+            a = base.solve(kin, t.target, t.q0, seed=t.seed, max_iters=cap, starts=S)
+            b = near.solve(kin, t.target, t.q0, seed=t.seed, max_iters=cap, starts=S)
             if a.success:
                 assert b.success and b.status == "converged"
                 assert np.linalg.norm(b.q - t.q0) <= np.linalg.norm(a.q - t.q0) + 1e-12, (robot, i)
@@ -270,11 +272,11 @@ def test_closest_never_lands_farther_than_the_first_success(name):
 
 def _closest_answers(backend: str) -> list:
     kin = _kin("ur5e")
-    s, cap = solvers.make("lm-fast", closest=True, backend=backend).with_searches(4, 60)
+    s, cap = solvers.make("lm-fast", closest=True, backend=backend).for_searches(4, 60), 4 * 60
     out = []
     for i in range(3):
         t = suites.trial("reachable", kin.robot, i, 0)
-        r = s.solve(kin, t.target, t.q0, seed=t.seed, max_iters=cap)
+        r = s.solve(kin, t.target, t.q0, seed=t.seed, max_iters=cap, starts=protocol.starts(kin.robot, t.q0, t.seed, 0, 4))
         out.append((r.q.tolist(), r.iterations, r.restarts, r.status))
     return out
 

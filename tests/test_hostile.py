@@ -210,8 +210,8 @@ def test_the_summary_in_bounded_memory_is_numpys(n):
     held = rundir.summarize(rows, hold=10**9)
     spilled = rundir.summarize(rows, hold=7)
     assert _same(held, spilled), (held, spilled)
-    times = np.array([float(r["time_s"]) for r in rows if r["time_s"] != ""])
-    assert held["time_p95_s"] == np.percentile(times, 95) or np.isnan(times).any()
+    times = np.array([float(r["time_s"]) for r in rows if r["time_s"] != "" and r["success"] == "1"])
+    assert held["time_p95_s"] == (np.percentile(times, 95) if times.size else None) or np.isnan(times).any()
     rng = np.random.default_rng(n)
     for a in (rng.normal(size=n), rng.integers(-2, 3, size=n).astype(float),
               rng.choice([0.0, np.inf, -np.inf, 5e-324, 1.0], size=n)):
@@ -261,7 +261,7 @@ def test_finalize_memory_does_not_grow_with_n(tmp_path):
     assert [r["trial"] for r in got] == [str(i) for i in range(20_000)]
     assert got == [{c: r[c] for c in rundir.TRIAL_COLUMNS} for r in rows]
     summary = next(csv.DictReader(open(out / "summary.csv")))
-    want = rundir.summarize(rows, hold=10**9)
+    want = rundir.summarize(rows, hold=10**9, family="differential")
     assert summary == {k: rundir.fmt(want[k]) for k in rundir.SUMMARY_COLUMNS}
     assert not [p for p in (out / journal.JOURNAL).iterdir() if p.name.startswith(".")]
 
@@ -741,7 +741,8 @@ from solvers.jacobian import DLS
 class Chatty(DLS):
     name = "chatty"
     description = "test: damped least squares that prints on every solve"
-    family = "test-fault"
+    family = "numerical"
+    test_fault = True  # a stand-in for a broken solver, left out of the sweeps over every solver
 
     def solve(self, *args, **kwargs):
         print("CHATTY-OUT")
@@ -792,7 +793,8 @@ from solvers.jacobian import DLS
 class ExitsSolver(DLS):
     name = "exits"
     description = "test: os._exit(1) on seeds 0 mod 8, a segfault on seeds 1 mod 8"
-    family = "test-fault"
+    family = "numerical"
+    test_fault = True  # a stand-in for a broken solver, left out of the sweeps over every solver
 
     def solve(self, kin, target, q0, *args, seed=None, **kwargs):
         if seed is not None and seed % 8 == 0:

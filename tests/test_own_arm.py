@@ -172,7 +172,7 @@ def test_inline_solver_parameters_label_the_rows(tmp_path, capsys):
     assert code == 0, err
     assert {r["solver"] for r in rows(out / "trials.csv")} == {"dls(damping=0.2, max_step=inf)", "dls"}
     rec = json.loads((out / "run.json").read_text())["solvers"]
-    assert rec["dls(damping=0.2, max_step=inf)"] == {"use": "dls",
+    assert rec["dls(damping=0.2, max_step=inf)"] == {"use": "dls", "family": "differential",
                                                       "params": {"max_step": float("inf"), "limits": "clamp",
                                                                  "damping": 0.2}}
     assert rec["dls"]["params"]["damping"] == solvers.get_class("dls").param_spec()["damping"].default
@@ -251,7 +251,8 @@ def test_a_benchmark_file_runs_its_solver_variants_and_records_them(tmp_path, ca
     assert (meta["args"]["tol_pos"], meta["args"]["tol_rot"]) == config.TOLERANCES["loose"]
     assert {k: v["params"]["damping"] for k, v in meta["solvers"].items()} == {"dls-0.01": 0.01, "dls-0.05": 0.05,
                                                                              "dls-0.2": 0.2}
-    assert meta["solvers"]["dls-0.2"] == {"use": "dls", "params": {"max_step": 0.5, "limits": "clamp", "damping": 0.2}}
+    assert meta["solvers"]["dls-0.2"] == {"use": "dls", "family": "differential",
+                                          "params": {"max_step": 0.5, "limits": "clamp", "damping": 0.2}}
     assert meta["robots"]["myarm:tip"]["home"] == [0.4, 1.2] and meta["robots"]["myarm:tip"]["path"] == str(arm)
     assert meta["robots"]["panda"]["dof"] == 6 and "joint7" in meta["robots"]["panda"]["locked"]
     assert meta["args"]["robots"][1] == {"label": "panda", "name": "panda", "lock": ["joint7"]}

@@ -66,15 +66,142 @@ def test_searches_restart_until_the_first_success_within_the_count(tmp_path):
 
 
 def test_own_restarts_stand_in_bounded_to_the_same_count(tmp_path):
-    """lm-fast's in-kernel restarts replace the harness's, never more searches than the protocol gives."""
+    """lm-fast's in-kernel restarts take the harness's starts, never more searches than the protocol gives,
+    each capped like every solver's search."""
     t = _run(tmp_path / "r", robots=("panda", "ur5e"), solvers=("lm-fast",), suites=("reachable", "near-singular"),
              protocol="searches", searches=3, n=20)
     assert t.searches.between(1, 3).all()
     assert (t[t.success == 0].searches == 3).all()
-    variant, cap = solvers.make("lm-fast").with_searches(3, 100)
-    assert (variant.restarts, cap) == (2, 300)
-    one, cap1 = solvers.make("lm-fast").with_searches(1, 100)
-    assert (one.restarts, one.search_iters, cap1) == (0, 100, 100)
+    variant = solvers.make("lm-fast").for_searches(3, 100)
+    assert (variant.restarts, variant.search_iters) == (2, 100)
+    one = solvers.make("lm-fast").for_searches(1, 100)
+    assert (one.restarts, one.search_iters) == (0, 100)
+
+
+class _Recording:
+    """A solver seen through the protocol: every call's start(s), iteration cap and per-search settings."""
+
+    def __init__(self, solver, log):
+        self.solver, self.log = solver, log
+        self.takes_starts = solver.takes_starts
+
+    def for_searches(self, searches, cap):
+        return _Recording(self.solver.for_searches(searches, cap), self.log)
+
+    def prepare(self, kin, target, q0, tol_pos, tol_rot, max_iters, *, seed=None, record=True, **kw):
+        call, finish = self.solver.prepare(kin, target, q0, tol_pos, tol_rot, max_iters, seed=seed, record=record,
+                                           **kw)
+
+        def finish_logged(raw):
+            res = finish(raw)
+            S = kw.get("starts")
+            made = 1 + res.restarts if S is not None else 1
+            used = [np.array(q0, dtype=float)] + ([] if S is None else [np.array(r) for r in S[1:made]])
+            self.log.append({"starts": used, "max_iters": max_iters, "params": dict(self.solver.params),
+                             "many": S is not None})
+            return res
+
+        return call, finish_logged
+
+
+def _given_starts(name, protocol_name, robot, trials, cap=60, searches=4):
+    """What the protocol gave ``name`` on ``trials``: (the starts its searches used, per trial; the calls)."""
+    from harness.task.check import Checker
+
+    cfg = config.RunConfig(robots=(robot.name,), solvers=(name,), suites=("reachable",), protocol=protocol_name,
+                           max_iters=cap, **({"searches": searches} if protocol_name == "searches" else {}),
+                           **({"budget_ms": 40.0} if protocol_name == "time" else {}))
+    log = []
+    kin = robot.kinematics()
+    s = protocol.Searcher(_Recording(solvers.make(name), log), kin, Checker(robot), cfg, lambda: None)
+    used = []
+    for t in trials:
+        del log[:]
+        s.run(t.target, t.q0, t.seed)
+        used.append([q for call in log for q in call["starts"]])
+        yield name, t, used[-1], list(log)
+
+
+@pytest.mark.parametrize("protocol_name", ["single", "searches", "time"])
+def test_every_solver_searches_from_the_same_starts_with_the_same_cap(protocol_name):
+    """The starts each solver was given, recorded: under every protocol every solver's k-th search starts at
+    the k-th start of the trial's one seeded sequence (the trial's start, then protocol.start(seed, k)), and
+    every search has the same iteration cap, whether the harness restarts the solver one search per call
+    (dls, rtb-lm) or the solver's own loop takes the sequence in one call (lm-fast, restarts)."""
+    robot = robots.load("panda")
+    trials = suites.make("reachable", robot, 6, seed=3) + suites.make("near-singular", robot, 6, seed=3)
+    names = ["dls", "lm-fast", "restarts", "analytic"] + (["rtb-lm"] if solvers.available("rtb-lm")[0] else [])
+    cap = 60
+    seen = set()
+    for name in names:
+        for _, t, used, calls in _given_starts(name, protocol_name, robot, trials, cap=cap):
+            want = protocol.starts(robot, t.q0, t.seed, 0, len(used))
+            assert np.array_equal(np.array(used), want), (name, t.index)
+            if protocol_name == "single":
+                assert len(used) == 1
+            for call in calls:
+                p = call["params"]
+                if call["many"]:  # one call, its own loop: at most the cap per search
+                    per = p.get("search_iters", p.get("attempt_iters"))
+                    assert per == cap and call["max_iters"] >= cap, (name, call)
+                else:
+                    assert call["max_iters"] == cap, (name, call)
+                if name == "rtb-lm":
+                    assert (p["ilimit"], p["slimit"]) == (cap, 1)
+                if name == "lm-fast" and not call["many"]:
+                    assert (p["restarts"], p["search_iters"]) == (0, cap)
+            seen.add((name, len(used) > 1))
+    if protocol_name != "single":
+        assert ("dls", True) in seen and ("lm-fast", True) in seen  # restarts happened, from the same starts
+
+
+def test_lm_fast_restarts_at_the_given_starts():
+    """The kernel's search k starts at starts[k]: with a one-iteration cap the first search cannot converge,
+    and the second, started at a solution, returns it at once."""
+    robot = robots.load("ur5e")
+    kin = robot.kinematics()
+    rng = np.random.default_rng(5)
+    q_sol = robot.random_q(rng)
+    target = robots.Pose(*kin.fk(q_sol))
+    far = robot.random_q(rng)
+    lm = solvers.make("lm-fast").for_searches(2, 1)
+    res = lm.solve(kin, target, far, 1e-6, 1e-6, 2, seed=0, starts=np.array([far, q_sol]))
+    assert res.success and res.restarts == 1 and np.array_equal(res.q, q_sol)
+
+
+def test_single_runs_the_one_search_to_the_cap(tmp_path):
+    """Under single, lm-fast's stall rule never ends its only search: a failed trial used the whole cap."""
+    t = _run(tmp_path / "r", robots=("panda",), solvers=("lm-fast",), suites=("unreachable",), protocol="single",
+             n=6)
+    assert (t.iterations == 100).all() and (t.success == 0).all()
+
+
+def test_a_failed_trial_reports_the_best_answer_of_its_searches(tmp_path):
+    """The kept answer of a failed trial is its best search (the lowest error in tolerances), not the last:
+    no other search of the trial, re-run alone from its start, ends nearer the target."""
+    from harness.task.check import Checker
+
+    robot = robots.load("panda")
+    cap = 4  # too few iterations for dls to converge on most targets: they fail after 3 searches
+    cfg = config.RunConfig(robots=("panda",), solvers=("dls",), suites=("reachable",), protocol="searches",
+                           searches=3, max_iters=cap)
+    kin, chk = robot.kinematics(), Checker(robot)
+    s = protocol.Searcher(solvers.make("dls"), kin, chk, cfg, lambda: None)
+    dls = solvers.make("dls")
+    not_last = failed = 0
+    for t in suites.make("reachable", robot, 12, seed=1):
+        out = s.run(t.target, t.q0, t.seed)
+        if out.check.pose_ok(cfg.tol_pos, cfg.tol_rot):
+            continue
+        failed += 1
+        assert out.searches == 3
+        scores = []
+        for k, q0 in enumerate(protocol.starts(robot, t.q0, t.seed, 0, 3)):
+            r = dls.solve(kin, t.target, q0, cfg.tol_pos, cfg.tol_rot, cap, seed=protocol.search_seed(t.seed, k))
+            scores.append(s._score(chk.check(t.target, r.q)))
+        assert s._score(out.check) == min(scores)
+        not_last += min(scores) != scores[-1]
+    assert failed >= 6 and not_last > 0  # the best was not always the last search: the rule was put to the test
 
 
 def test_a_target_the_reach_certificate_rules_out_gets_one_search(tmp_path):

@@ -62,7 +62,7 @@ def test_run_writes_the_files_with_exactly_the_design_columns(basic):
         "pos_err", "rot_err", "pos_err_excess", "time_s", "time_per_iter_s", "time_norm", "max_dq_norm", "max_dq_raw",
         "min_manipulability", "limit_violation", "branch", "seed_gap", "error",
         "sim_time_s", "steps", "track_err_max", "track_err_rms", "qd_demand_peak", "qd_peak", "vel_limit_hits",
-        "jerk_rms", "flips", "step_time_p50_s", "step_time_p99_s")
+        "jerk_rms", "flips", "step_time_p50_s", "step_time_p99_s", "target", "q_start", "q_answer")
     assert tuple(_read(out / "summary.csv")[0]) == rundir.SUMMARY_COLUMNS
     assert tuple(_read(out / "histories.csv")[0]) == rundir.HISTORY_COLUMNS
     assert tuple(_read(out / "frames.csv")[0]) == rundir.FRAME_COLUMNS
@@ -100,9 +100,17 @@ def test_summary_recomputed_from_trials_matches(basic):
         assert row.success_ci_low == pytest.approx(max(0.0, centre - half), abs=1e-12)
         assert row.success_ci_high == pytest.approx(min(1.0, centre + half), abs=1e-12)
         assert row.iters_median == pytest.approx(g.iterations.median())
-        assert row.time_median_s == pytest.approx(g.time_s.median(), rel=1e-12)
-        assert row.time_p95_s == pytest.approx(np.percentile(g.time_s, 95), rel=1e-12)
-        assert row.time_norm_median == pytest.approx(g.time_norm.median(), rel=1e-12)
+        ok, fail = g[g.success == 1], g[g.success == 0]
+        if len(ok):  # the headline times are the successes'; the failures' apart
+            assert row.time_median_s == pytest.approx(ok.time_s.median(), rel=1e-12)
+            assert row.time_p95_s == pytest.approx(np.percentile(ok.time_s, 95), rel=1e-12)
+            assert row.time_norm_median == pytest.approx(ok.time_norm.median(), rel=1e-12)
+        else:
+            assert math.isnan(row.time_median_s) and math.isnan(row.time_p95_s)
+        if len(fail):
+            assert row.time_fail_median_s == pytest.approx(fail.time_s.median(), rel=1e-12)
+        else:
+            assert math.isnan(row.time_fail_median_s)
         assert row.pos_err_median == pytest.approx(g.pos_err.median(), rel=1e-12)
         assert row.rot_err_median == pytest.approx(g.rot_err.median(), abs=1e-15)
         assert row.max_dq_norm_p95 == pytest.approx(np.percentile(g.max_dq_norm.dropna(), 95), rel=1e-12)

@@ -18,7 +18,7 @@ import solvers
 from robots.errors import IKBenchError
 
 from .. import _interrupted_at_start
-from ..reports import html, table
+from ..reports import html, paired, table
 from ..run.config import DEFAULT_ROBOTS, load_plugins
 from ..task import suites
 from . import bench, ci, plot, run
@@ -63,13 +63,12 @@ def cmd_list(args) -> int:
         r = robots.load(name)
         default = "" if name in DEFAULT_ROBOTS else "  (not in the default run)"
         print(f"  {name:<10} {r.dof} dof  {r.description}{default}")
-    print("solvers:")
+    print("solvers (name, family, what):")
     for name in solvers.names():
         cls = solvers.get_class(name)
         ok, how = cls.available()
         state = "" if ok else f"  [unavailable: {how}]"
-        peer = " (peer)" if cls.peer else ""
-        print(f"  {name:<20} {cls.description}{peer}{state}")
+        print(f"  {name:<20} {cls.family:<12} {cls.description}{state}")
     print("solver groups: all, " + ", ".join(sorted(solvers.GROUPS)))
     print("suites:")
     for s in suites.SUITES:
@@ -79,7 +78,10 @@ def cmd_list(args) -> int:
 
 
 def cmd_report(args) -> int:
-    print(table.report(args.dir))
+    text = table.report(args.dir)
+    if args.paired is not None:  # made before anything is printed: a bad label is one line and nothing else
+        text += "\n\n" + paired.format_paired(args.dir, *paired.parse_pair(args.paired))
+    print(text)
     if args.html:
         print(html.write_html(args.dir))
     return 0
@@ -96,6 +98,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Print the summary table of run DIR, sorted by robot, then success rate.")
     p.add_argument("dir", metavar="DIR", help="a run directory written by ikbench run")
     p.add_argument("--html", action="store_true", help="also write DIR/report.html, a self-contained page")
+    p.add_argument("--paired", metavar="A,B", help="also compare solvers A and B target by target: discordant "
+                                                   "counts with an exact McNemar p, and the median paired time ratio "
+                                                   "with a bootstrap 95%% interval")
     p.set_defaults(func=cmd_report)
     ci.add_subcommands(sub)
     plot.add_subcommand(sub)

@@ -7,8 +7,8 @@ from ..task import suites
 from .fmt import text_table
 
 REPORT_COLUMNS = (  # (header, summary column, kind)
-    ("robot", "robot", "str"), ("solver", "solver", "str"), ("suite", "suite", "str"), ("n", "n", "int"),
-    ("success %", "success_rate", "pct"), ("95% CI", None, "ci"), ("pose ok %", "pose_ok_rate", "pct"),
+    ("robot", "robot", "str"), ("solver", "solver", "str"), ("family", "family", "str"), ("suite", "suite", "str"),
+    ("n", "n", "int"), ("success %", "success_rate", "pct"), ("95% CI", None, "ci"), ("pose ok %", "pose_ok_rate", "pct"),
     ("searches", "searches_median", "g"), ("iters", "iters_median", "int"),
     ("time ms", "time_median_s", "time"), ("p95 ms", "time_p95_s", "time"), ("fail ms", "time_fail_median_s", "time"),
     ("norm", "time_norm_median", "g"), ("pos err m", "pos_err_median", "g"), ("rot err rad", "rot_err_median", "g"),
@@ -16,8 +16,8 @@ REPORT_COLUMNS = (  # (header, summary column, kind)
 )
 
 SIM_REPORT_COLUMNS = (  # the sim suites' table: what an episode measured
-    ("robot", "robot", "str"), ("solver", "solver", "str"), ("suite", "suite", "str"), ("n", "n", "int"),
-    ("success %", "success_rate", "pct"), ("95% CI", None, "ci"), ("steps", "steps_median", "int"),
+    ("robot", "robot", "str"), ("solver", "solver", "str"), ("family", "family", "str"), ("suite", "suite", "str"),
+    ("n", "n", "int"), ("success %", "success_rate", "pct"), ("95% CI", None, "ci"), ("steps", "steps_median", "int"),
     ("track err m", "track_err_max_median", "g"), ("p95", "track_err_max_p95", "g"),
     ("demand/vmax", "qd_demand_peak_median", "g"), ("p95", "qd_demand_peak_p95", "g"),
     ("moved/vmax", "qd_peak_median", "g"), ("vel hits", "vel_limit_hits_median", "g"),
@@ -78,9 +78,12 @@ def report(run_dir) -> str:
         protocol += f" ({meta.arg('searches', '?')} per target)"
     elif protocol == "time":
         protocol += f" ({meta.arg('budget_ms', '?')} ms per target)"
+    cap = (meta.data.get("protocol") or {}).get("max_iters_per_search", meta.arg("max_iters", "?"))
     head = (f"run {d.path}: seed {meta.arg('seed', '?')}, n {meta.arg('n', '?')}, start {meta.arg('start', '?')}, "
-            f"tol_pos {meta.arg('tol_pos', '?')} m, tol_rot {meta.arg('tol_rot', '?')} rad, protocol {protocol}; "
-            f"success = pose within tolerance and q inside the limits")
+            f"tol_pos {meta.arg('tol_pos', '?')} m, tol_rot {meta.arg('tol_rot', '?')} rad, protocol {protocol}, "
+            f"at most {cap} iterations a search, every solver from the same starts; "
+            f"success = pose within tolerance and q inside the limits; times of the successes (fail ms: of the "
+            f"failures)")
     notes = [f"skipped {s.get('solver')} on {s.get('robot')}: {s.get('reason')}" for s in meta.skipped]
     if meta.arg("sim_n") is not None:
         head += f"; sim suites: {meta.arg('sim_n')} episodes, {meta.arg('sim', '?')} mode"

@@ -10,8 +10,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from ..rundir.io import AtomicWriter, csv_line
-from ..rundir.schema import FRAME_COLUMNS, HISTORY_COLUMNS, TRIAL_COLUMNS
+import numpy as np
+
+from ..rundir.io import AtomicWriter, csv_line, vector_of
+from ..rundir.schema import ANSWER_COLUMNS, FRAME_COLUMNS, HISTORY_COLUMNS, TRIAL_COLUMNS
 from ..task import suites
 from ..task.paths import TRACK_BAND
 
@@ -21,9 +23,10 @@ SORT_ROWS = 20_000  # trial rows sorted in memory at the end; a combination with
 MERGE_FAN_IN = 16  # sorted runs merged at once
 NTRIAL = len(TRIAL_COLUMNS)
 JOURNAL_TRIAL_CELLS = NTRIAL + 2  # a journal trial line: the trials.csv row, then its history and frame row counts
-ROW_STATUSES = ("converged", "max_iters", "singular", "unreachable", "error", "timeout",
-                "max_steps", "tracked", "off_band")  # the last three: sim episodes
+ROW_STATUSES = ("converged", "max_iters", "singular", "unreachable", "error", "timeout", "over_budget",
+                "max_steps", "tracked", "off_band")  # over_budget: the time protocol; the last three: sim episodes
 _INT_CELLS = ("iterations", "branch", "steps", "vel_limit_hits", "flips")
+_VECTOR_CELLS = ANSWER_COLUMNS
 _FLOAT_CELLS = ("pos_err", "rot_err", "time_s", "time_per_iter_s", "time_norm", "max_dq_norm",
                 "min_manipulability", "limit_violation", "seed_gap", "sim_time_s", "track_err_max", "track_err_rms",
                 "qd_demand_peak", "qd_peak", "jerk_rms", "step_time_p50_s", "step_time_p99_s")
@@ -131,6 +134,15 @@ def trial_row_problem(row: list[str], key: tuple[str, str, str], seed: int, n: i
             int(s) if c in _INT_CELLS else float(s)
         except ValueError:
             return f"trial {idx}: {c}={s!r} is not a number"
+    for c in _VECTOR_CELLS:
+        try:
+            a = vector_of(v[c])
+        except ValueError:
+            return f"trial {idx}: {c} is not a list of numbers"
+        if a is not None and not np.all(np.isfinite(a)):
+            return f"trial {idx}: {c} has a value that is not finite"
+    if v["success"] == "1" and v["q_answer"] == "":
+        return f"trial {idx}: success=1 without an answer (q_answer empty)"
     if v["success"] == "1":
         pos = float(v["pos_err"]) if v["pos_err"] else math.nan
         bound = TRACK_BAND[0] if suites.is_timed_path(key[2]) else tol_pos  # a path succeeds inside its band

@@ -71,17 +71,25 @@ class RunOutcome:
 
 
 PROTOCOL_NOTES = {
-    "single": "one search per target from the trial's start; a solver's own restarts off",
-    "searches": "the same number of searches per target for every solver, from one seeded sequence of starts "
-                "(a solver's own restart mechanism bounded to as many); deterministic",
-    "time": "the same wall-clock budget per target for every solver; depends on the machine and its load: "
-            "never gate exact rules on it",
+    "single": "one search per target from the trial's start, run to the per-search cap; a solver's own restarts "
+              "off",
+    "searches": "up to the same number of searches per target for every solver, each from the same seeded "
+                "sequence of starts (the trial's start, then uniform inside the limits) and within the same "
+                "per-search cap; a solver that takes a start sequence gets them all in one call, any other one "
+                "search per call; deterministic",
+    "time": "the same wall-clock budget per target for every solver, searched from the same seeded starts; an "
+            "answer from a call that ended past the budget fails (over_budget); depends on the machine and its "
+            "load: never gate exact rules on it",
 }
 
 
 def protocol_record(cfg: RunConfig) -> dict:
-    """run.json's record of the protocol."""
-    d = {"name": cfg.protocol, "note": PROTOCOL_NOTES[cfg.protocol], "max_iters_per_search": cfg.max_iters}
+    """run.json's record of the protocol: its rules and the one budget every solver gets."""
+    d = {"name": cfg.protocol, "note": PROTOCOL_NOTES[cfg.protocol], "max_iters_per_search": cfg.max_iters,
+         "starts": "search 0 from the trial's start, search k >= 1 from numpy.random.default_rng([trial seed, "
+                   "k]) uniform inside the joint limits, for every solver",
+         "failed_trials": "the best answer over the trial's searches: inside the limits first, then the lowest "
+                          "max(pos_err / tol_pos, rot_err / tol_rot); empty where a solver returns none"}
     if cfg.protocol == "searches":
         d["searches"] = cfg.searches
     if cfg.protocol == "time":
@@ -128,8 +136,16 @@ def solvers_record(cfg: RunConfig, combos: list[Combo]) -> dict:
     out = {}
     for label in sorted({c.solver for c in combos}):
         spec = cfg.solver(label)
-        out[label] = {"use": spec.use, "params": full_params(spec)}
+        out[label] = {"use": spec.use, "family": solver_family(spec), "params": full_params(spec)}
     return out
+
+
+def solver_family(spec) -> str:
+    """The family of a configured solver (``restarts`` takes its inner solver's)."""
+    try:
+        return spec.make().family
+    except Exception:  # noqa: BLE001 (a solver that cannot be built: its trials say why)
+        return spec.cls().family
 
 
 def _open_meta(cfg: RunConfig, out: Path, resume: bool, combos: list[Combo], skipped: list) -> RunMeta:
@@ -257,9 +273,10 @@ def finalize(out: Path, cfg: RunConfig, combos: list[Combo], journal: Journal, h
         wf = csv.writer(ff, lineterminator="\n") if want_frames else None
         if wf:
             wf.writerow(FRAME_COLUMNS)
+        families = {label: solver_family(cfg.solver(label)) for label in {c.solver for c in combos}}
         for c in combos:
             n = cfg.n_for(c.suite)
-            summary = Summary(journal.dir, hold)
+            summary = Summary(journal.dir, hold, families[c.solver])
             try:
                 missing: list[int] = []
                 expect = 0

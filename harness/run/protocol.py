@@ -1,30 +1,40 @@
-"""The protocols: how many searches every solver gets for a target, and how they are run and timed.
+"""The protocols: how many searches every solver gets for a target, from which starts, and how they are
+run and timed.
 
-A *search* is one attempt from one start configuration. The protocols (``--protocol``):
+A *search* is one attempt from one start configuration, of at most ``max_iters`` iterations (the
+per-search cap, ``--max-iters``, the same for every solver and recorded once in run.json). Every
+search of every solver starts from one seeded sequence of start configurations (:func:`starts`):
+the trial's own start first, then configurations drawn uniformly inside the limits from (trial
+seed, k). The protocols (``--protocol``):
 
 ``single``
-    One search from the trial's start for every solver, no restarts (a solver's own restarts
-    are turned off), the iteration cap as given. It compares the methods' own convergence.
+    One search from the trial's start, run to the cap: a solver's own restarts are off, and a rule
+    that abandons a stalled search (lm-fast's) may end one only where a later search exists, so it
+    does not end this one. It compares the methods' own convergence.
 ``searches`` (the default)
-    Every solver gets the same number of searches (``--searches N``), each within the
-    iteration cap, until the first that succeeds. The harness restarts a solver from one seeded
-    sequence of start configurations drawn from the trial seed (:func:`start`): the trial's
-    own start first, then uniform configurations inside the limits. A solver with a restart
-    mechanism of its own (``Solver.with_searches``: lm-fast's in-kernel restarts, the Robotics
-    Toolbox's ``slimit``) uses it instead, bounded to the same number of searches or fewer.
-    Deterministic, so its success rules can be exact in CI.
+    Every solver gets the same number of searches (``--searches N``) from the same starts, until the
+    first that succeeds. A solver with a restart loop of its own that takes a start sequence
+    (``Solver.takes_starts``: lm-fast, restarts) gets all N starts in one call and makes at most N
+    searches of at most the cap each (``Solver.for_searches``); the harness restarts any other
+    solver one search per call (rtb-lm too: its ``ik_LM`` takes one start). Deterministic, so its
+    success rules can be exact in CI.
 ``time``
-    Every solver gets the same wall-clock budget per target (``--budget-ms``) and is restarted
-    from the same seeded starts within it, one search at a time. It is what a user gets in
-    practice; it varies with the machine's load, so gates never use it for exact rules.
+    Every solver gets the same wall-clock budget per target (``--budget-ms``) and the same starts,
+    searched until one succeeds or the budget is spent: one search per call, or, for a solver that
+    takes starts, ``TIME_CHUNK`` starts per call with the budget left as its deadline. A success
+    found by a call that ended past the budget is a failure, status ``over_budget``. It is what a user
+    gets in practice; it varies with the machine's load, so gates never use it for exact rules.
 
 Every protocol stops early, for every solver alike, where no search can succeed: a target that
 the reach certificate (:func:`solvers.restarts.reach_bound`, a strict bound on the distance of
 the end effector from the shoulder) proves unreachable gets one search.
 
 Success of a search is the harness's own re-check (:mod:`harness.task.check`): the pose within
-tolerance and q inside the joint limits. Only the solver's call is timed
-(``Solver.prepare``); drawing a start, converting and re-checking happen outside the clock.
+tolerance and q inside the joint limits. A trial keeps the first search that succeeded, else the
+best answer over its searches: inside the limits before outside, then the lowest
+max(pos_err / tol_pos, rot_err / tol_rot) by the re-check (a solver that runs its searches in one
+call returns its own best by the same measure). Only the solver's call is timed
+(``Solver.prepare``); drawing the starts, converting and re-checking happen outside the clock.
 The times of a trial's searches add up in ``time_s`` (and the ``time`` budget counts them, not
 the harness's work between them), their iterations in ``iterations``. A frame of a path (the
 trajectory suite) is one search warm-started from the previous frame's answer, in every protocol.
@@ -45,9 +55,18 @@ from .timing import one_line, timed
 MANIPULABILITY_ITERATES = 100  # at most this many iterates (evenly spaced) of the kept search are measured
 
 
+TIME_CHUNK = 8  # starts per call under the time protocol for a solver that takes a start sequence
+
+
 def start(robot, trial_seed: int, k: int) -> np.ndarray:
     """Start configuration of search ``k`` >= 1 of a trial: uniform inside the limits, from (trial seed, k)."""
     return robot.random_q(np.random.default_rng([trial_seed, k]))
+
+
+def starts(robot, q0, trial_seed: int, k0: int, m: int) -> np.ndarray:
+    """(m, dof) the starts of searches k0 .. k0 + m - 1 of a trial: q0 for search 0, else :func:`start`."""
+    return np.array([np.asarray(q0, dtype=float) if k == 0 else start(robot, trial_seed, k)
+                     for k in range(k0, k0 + m)], dtype=float)
 
 
 def search_seed(trial_seed: int, k: int) -> int:
@@ -60,14 +79,16 @@ class Searched:
     """The outcome of a trial's searches for one target.
 
     Attributes:
-        res: the result kept: the first search that succeeded, else the last; None when a call raised.
-        check: its re-check (None when unusable).
+        res: the result kept: the first search that succeeded, else the best answer (see the module);
+            None when a call raised.
+        check: its re-check (None when unusable, or when the solver gave no answer of its own).
         error: why the result is unusable or the call failed ("" when fine).
         elapsed: the timed calls' time, summed [s].
         iterations: the searches' iterations, summed.
         searches: searches made.
-        history: the first search's history (the method's own convergence from the trial's start).
+        history: the first call's history (the method's own convergence from the trial's start).
         max_dq_raw: the largest step any search asked for before a cap [rad]; None when not exposed.
+        over_budget: (time protocol) the success came from a call that ended past the budget.
     """
 
     res: object = None
@@ -78,6 +99,7 @@ class Searched:
     searches: int = 0
     history: np.ndarray | None = None
     max_dq_raw: float | None = None
+    over_budget: bool = False
 
     @property
     def ok(self) -> bool:
@@ -93,16 +115,21 @@ class Searcher:
         checker: the harness's re-check (:class:`harness.task.check.Checker`).
         cfg: the run's configuration (protocol, searches, budget, tolerances, cap, timeout).
         tick: called before every timed call (a watchdog's clock).
+        record: ask the solver for its iteration history (``ikbench bench`` times solves as users make
+            them, without).
     """
 
-    def __init__(self, solver, kin, checker, cfg: RunConfig, tick):
+    def __init__(self, solver, kin, checker, cfg: RunConfig, tick, record: bool = True):
         self.kin, self.checker, self.cfg, self.tick = kin, checker, cfg, tick
+        self.record = record
         self.robot = checker.robot
         self.solver = solver
         self.timeout_ns = int(cfg.timeout * 1e9)
-        one = solver.with_searches(1, cfg.max_iters)
-        self.single = one if one is not None else (solver, cfg.max_iters)
-        self.own = solver.with_searches(cfg.searches, cfg.max_iters) if cfg.protocol == "searches" else None
+        self.cap = cfg.max_iters
+        self.single = solver.for_searches(1, self.cap)
+        many = {"searches": cfg.searches, "time": TIME_CHUNK}.get(cfg.protocol, 1)
+        self.many = solver.for_searches(many, self.cap) if solver.takes_starts and many > 1 else None
+        self.many_n = many if self.many is not None else 1
         bound = reach_bound(self.robot.chain())
         self._bound = bound
         self._rows = [r for r in self.robot.task_rows if r < 3]
@@ -115,11 +142,12 @@ class Searcher:
         d = target.p[self._rows] - c[self._rows]
         return math.sqrt(float(d @ d)) - B > self.cfg.tol_pos
 
-    def _call(self, solver, target, q0, max_iters, seed, budget_ns):
+    def _call(self, solver, target, q0, max_iters, seed, budget_ns, starts=None):
         """(IKResult or None, error text, elapsed [s]) of one timed call."""
         try:
+            extra = {} if starts is None else {"starts": starts}  # only a solver that takes_starts gets them
             call, finish = solver.prepare(self.kin, target, q0, self.cfg.tol_pos, self.cfg.tol_rot, max_iters,
-                                          seed=seed, record=True)
+                                          seed=seed, record=self.record, **extra)
         except Exception as e:
             return None, one_line(e), 0.0
         raw, err, elapsed = timed(call, budget_ns, self.tick)
@@ -130,30 +158,43 @@ class Searcher:
         except Exception as e:
             return None, f"solver result unusable: {one_line(e)}", elapsed
 
+    def _score(self, chk) -> tuple[bool, float]:
+        """The order of answers: inside the limits first, then the lowest error in tolerances."""
+        cfg = self.cfg
+        return (not chk.within_limits, max(chk.pos_err / cfg.tol_pos, chk.rot_err / cfg.tol_rot))
+
     def run(self, target, q0, trial_seed: int, warm: bool = False) -> Searched:
         """The searches for ``target`` from ``q0`` (``warm``: a frame of a path, one search from the last answer)."""
         cfg = self.cfg
         out = Searched()
-        if warm or cfg.protocol == "single" or self.certified_unreachable(target):
-            (solver, cap), n = self.single, 1
-        elif self.own is not None:
-            (solver, cap), n = self.own, 1
-        else:
-            (solver, cap), n = self.single, (cfg.searches if cfg.protocol == "searches" else math.inf)
+        one = warm or cfg.protocol == "single" or self.certified_unreachable(target)
+        n = 1 if one else (cfg.searches if cfg.protocol == "searches" else math.inf)
+        per_call = 1 if one or self.many is None else self.many_n
+        solver = self.single if per_call == 1 else self.many
         timed_budget = cfg.protocol == "time" and not warm
+        budget_s = cfg.budget_ms * 1e-3
+        best = None
         k = 0
         while k < n:
-            qk = np.array(q0, dtype=float) if k == 0 else start(self.robot, trial_seed, k)
+            m = int(min(per_call, n - k))
             budget_ns = self.timeout_ns
             if timed_budget:
-                left = cfg.budget_ms * 1e-3 - out.elapsed
+                left = budget_s - out.elapsed
                 if k and left <= 0:
                     break
                 budget_ns = max(1, min(budget_ns, int(left * 1e9)))
-            res, err, elapsed = self._call(solver, target, qk, cap, search_seed(trial_seed, k), budget_ns)
+            if m == 1:
+                qk = np.array(q0, dtype=float) if k == 0 else start(self.robot, trial_seed, k)
+                res, err, elapsed = self._call(solver if per_call == 1 else self.single, target, qk, self.cap,
+                                               search_seed(trial_seed, k), budget_ns)
+            else:
+                S = starts(self.robot, q0, trial_seed, k, m)
+                variant = solver if m == per_call else solver.for_searches(m, self.cap)
+                res, err, elapsed = self._call(variant, target, S[0], m * self.cap, search_seed(trial_seed, k),
+                                               budget_ns, S)
             out.elapsed += elapsed
-            out.searches += 1 + (res.restarts if res is not None else 0)
-            k += 1
+            out.searches += min(m, 1 + (res.restarts if res is not None else 0))
+            k += m
             if err:
                 out.res, out.check, out.error = None, None, err
                 break
@@ -166,11 +207,17 @@ class Searcher:
             if why:
                 out.res, out.check, out.error = res, None, why
                 break
-            out.res, out.check, out.error = res, self.checker.check(target, res.q), ""
-            if out.check.within_limits and out.check.pose_ok(cfg.tol_pos, cfg.tol_rot):
-                break
+            chk = self.checker.check(target, res.q, manipulability=self.record) if res.answered else None
+            if chk is not None and chk.within_limits and chk.pose_ok(cfg.tol_pos, cfg.tol_rot):
+                out.res, out.check, out.error = res, chk, ""
+                out.over_budget = timed_budget and out.elapsed > budget_s
+                return out
+            if best is None or (chk is not None and (best[1] is None or self._score(chk) < self._score(best[1]))):
+                best = (res, chk)
             if res.status in ("error", "timeout"):
                 break
+        if out.error == "" and best is not None:
+            out.res, out.check = best
         return out
 
     def min_manipulability(self, searched: Searched) -> float:

@@ -15,13 +15,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..rundir.io import vector_cell
 from ..rundir.schema import TRIAL_COLUMNS
 from ..task import suites
 from ..task.branches import BranchOracle
 from ..task.check import Checker
 from .config import FRAME_TRIALS, SIM_FRAME_TRIALS, RunConfig
 from .plan import Combo
-from .protocol import Searcher
+from .protocol import Searcher, starts
 from .timing import no_tick, one_line, timed
 
 
@@ -120,23 +121,41 @@ def _ground_truth(ctx: Context, trial, chk, success: bool) -> dict:
     return {"branch": b, "seed_gap": ctx.branches.nearest_gap(trial.target, chk.q, trial.q0, label=b)}
 
 
+def _given(trial) -> dict:
+    """The answer columns every row has: the trial's target poses (p then R row-major, one after the other
+    for a path's frames) and its start."""
+    poses = np.array([np.concatenate((t.p, np.asarray(t.R).ravel())) for t in trial.targets])
+    return {"target": vector_cell(poses), "q_start": vector_cell(trial.q0)}
+
+
 def point_row(ctx: Context, combo: Combo, trial, found, cfg: RunConfig, floor_s: float) -> list:
     """The trials.csv row of a one-target trial's searches (``protocol.Searched``)."""
+    given = _given(trial)
     if found.res is None:
-        return trial_row(combo, trial, time_s=found.elapsed, searches=found.searches or None, error=found.error)
+        return trial_row(combo, trial, time_s=found.elapsed, searches=found.searches or None, error=found.error,
+                         **given)
     res = found.res
+    if found.check is None and found.error == "" and not res.answered:  # failed, and the library kept no answer
+        return trial_row(combo, trial, status=res.status, iterations=found.iterations, searches=found.searches,
+                         error=res.message or "the solver returned no answer of its own", **given,
+                         **_times(found.elapsed, found.iterations, floor_s))
     if found.check is None:
         return trial_row(combo, trial, time_s=found.elapsed, iterations=found.iterations, searches=found.searches,
-                         error=found.error)
+                         error=found.error, **given)
     chk = found.check
     success, pose_ok = _verdict(chk, cfg)
+    status, note = res.status, _note(res, chk, success, pose_ok)
+    if success and found.over_budget:
+        success, status = False, "over_budget"
+        note = (f"the answer came from a call that ended {1e3 * found.elapsed:.3g} ms into the "
+                f"{cfg.budget_ms:g} ms budget")
     hist = res.history
     max_dq = float(np.max(hist[:, 2])) if hist is not None and len(hist) else None
-    return trial_row(combo, trial, success=success, pose_ok=pose_ok, status=res.status, iterations=found.iterations,
+    return trial_row(combo, trial, success=success, pose_ok=pose_ok, status=status, iterations=found.iterations,
                      searches=found.searches, pos_err=chk.pos_err, rot_err=chk.rot_err,
                      pos_err_excess=_excess(ctx, combo, trial.target, chk.pos_err), max_dq_norm=max_dq,
                      max_dq_raw=found.max_dq_raw, min_manipulability=ctx.searcher(cfg).min_manipulability(found),
-                     limit_violation=chk.limit_violation, error=_note(res, chk, success, pose_ok),
+                     limit_violation=chk.limit_violation, error=note, q_answer=vector_cell(chk.q), **given,
                      **_ground_truth(ctx, trial, chk, success), **_times(found.elapsed, found.iterations, floor_s))
 
 
@@ -153,10 +172,11 @@ def run_point_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: 
 
 
 def batchable(ctx: Context, cfg: RunConfig) -> bool:
-    """Whether ``--batch`` can solve this combination's point trials in one ``solve_batch`` call:
-    the protocol's searches are the solver's own (single, or its own restart mechanism)."""
+    """Whether ``--batch`` can solve this combination's point trials in one ``solve_batch`` call: one
+    search per target (single), or all of a target's searches in one call of a solver that takes the
+    protocol's starts (searches)."""
     s = ctx.searcher(cfg)
-    return cfg.protocol == "single" or (cfg.protocol == "searches" and s.own is not None)
+    return cfg.protocol == "single" or (cfg.protocol == "searches" and s.many is not None)
 
 
 def run_batch_trials(ctx: Context, combo: Combo, trials, cfg: RunConfig, floor_s: float):
@@ -176,23 +196,28 @@ def run_batch_trials(ctx: Context, combo: Combo, trials, cfg: RunConfig, floor_s
         one = cfg.protocol == "single" or s.certified_unreachable(t.target)
         groups.setdefault(one, []).append(b)
     for one, idx in groups.items():
-        solver, cap = s.single if one else s.own
         part = [trials[b] for b in idx]
         B = len(part)
         P = np.array([t.target.p for t in part], dtype=float)
         R = np.array([t.target.R for t in part], dtype=float)
         Q0 = np.array([t.q0 for t in part], dtype=float)
         seeds = [t.seed for t in part]
+        extra = {}
+        if one:
+            solver, cap = s.single, s.cap
+        else:
+            solver, cap = s.many, s.many_n * s.cap
+            extra["starts"] = np.array([starts(ctx.robot, t.q0, t.seed, 0, s.many_n) for t in part])
         solve_batch, kin, tp, tr = solver.solve_batch, ctx.kin, cfg.tol_pos, cfg.tol_rot
         batch, err, elapsed = timed(lambda deadline: solve_batch(kin, (P, R), Q0, tp, tr, cap, seed=seeds,
-                                                                 deadline_ns=deadline),
+                                                                 deadline_ns=deadline, **extra),
                                     int(cfg.timeout * 1e9) * B, ctx.tick)
         per = elapsed / B
         if not err and (batch is None or len(batch) != B):
             err = f"solve_batch returned {0 if batch is None else len(batch)} results for {B} targets"
         for j, (b, t) in enumerate(zip(idx, part)):
             if err:
-                rows[b] = trial_row(combo, t, time_s=per, error=err)
+                rows[b] = trial_row(combo, t, time_s=per, error=err, **_given(t))
                 continue
             res = batch[j]
             why = ctx.checker.invalid(res.q, res.status)
@@ -214,6 +239,7 @@ class _Found:
     searches: int
     history: object
     max_dq_raw: float | None
+    over_budget: bool = False
 
 
 def run_trajectory_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: float):
@@ -240,11 +266,15 @@ def run_trajectory_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floo
     raw_max = None
     frows = []
     labels = []  # each frame's branch (None: no closed form, or the frame failed)
+    answers = []  # each frame's answer
+    given = _given(trial)
     for k, target in enumerate(trial.targets):
         found = s.run(target, q, trial.seed, warm=True)
         total += found.elapsed
         if found.res is None or found.check is None:
-            return trial_row(combo, trial, time_s=total, iterations=iters, error=f"frame {k}: {found.error}"), [], frows
+            why = found.error or (found.res.message if found.res is not None else "") or "no answer"
+            return trial_row(combo, trial, time_s=total, iterations=iters, error=f"frame {k}: {why}",
+                             **given), [], frows
         res, chk = found.res, found.check
         iters += found.iterations
         if res.status != "converged" and status == "converged":
@@ -267,10 +297,11 @@ def run_trajectory_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floo
             frows.append([combo.robot, combo.solver, combo.suite, trial.index, k, chk.pos_err, chk.rot_err, dq,
                           chk.manipulability, labels[-1], None, None, None, None, None])
         q = chk.q.copy()
+        answers.append(q)
     row = trial_row(combo, trial, success=ok, pose_ok=pose_all, status=status, iterations=iters,
                     searches=len(trial.targets), pos_err=pos_max, rot_err=rot_max, max_dq_norm=step_max,
                     max_dq_raw=raw_max, min_manipulability=manip_min, limit_violation=viol_max, error=note,
-                    **_times(total, iters, floor_s))
+                    q_answer=vector_cell(np.array(answers)), **given, **_times(total, iters, floor_s))
     return row, [], frows
 
 
@@ -293,7 +324,8 @@ def run_sim_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: fl
     from ..task.episode import Servo, run_episode
 
     env = ctx.sim_env(combo.suite, cfg)
-    single, cap = ctx.searcher(cfg).single
+    searcher = ctx.searcher(cfg)
+    single, cap = searcher.single, searcher.cap
 
     def timer(call):
         return timed(call, int(cfg.timeout * 1e9), ctx.tick)
@@ -310,8 +342,8 @@ def run_sim_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: fl
                     max_dq_norm=max(ep.step_norm) if ep.step_norm else None,
                     max_dq_raw=max(ep.demand_norm) if ep.demand_norm else None,
                     min_manipulability=min(ep.manipulability) if ep.manipulability else None,
-                    limit_violation=ep.limit_violation, error=ep.error, **m,
-                    **_times(ep.time_s, ep.iterations, floor_s))
+                    limit_violation=ep.limit_violation, error=ep.error, **m, **_given(trial),
+                    q_answer=vector_cell(ep.qs[-1]) if ep.qs else None, **_times(ep.time_s, ep.iterations, floor_s))
     frows = []
     if trial.index < SIM_FRAME_TRIALS:
         for k in range(len(ep.t)):
@@ -330,18 +362,16 @@ def warm_up(ctx: Context, trial, cfg: RunConfig) -> float:
     t0 = time.perf_counter()
     try:
         s = ctx.searcher(cfg)
+        q0 = np.array(trial.q0, dtype=float)
         if cfg.batch and trial.kind != "trajectory" and batchable(ctx, cfg):
-            solver, cap = s.own if s.own is not None else s.single
-            solver.solve_batch(ctx.kin, [trial.target, trial.target], np.array([trial.q0, trial.q0]),
-                               cfg.tol_pos, cfg.tol_rot, cap, seed=[None, None])
+            solver = s.many if s.many is not None and cfg.protocol != "single" else s.single
+            solver.solve_batch(ctx.kin, [trial.target, trial.target], np.array([q0, q0]), cfg.tol_pos, cfg.tol_rot,
+                               s.cap, seed=[None, None])
         else:
-            solver, cap = s.single
-            solver.solve(ctx.kin, trial.target, np.array(trial.q0, dtype=float), cfg.tol_pos, cfg.tol_rot, cap,
-                         seed=None)
-            if s.own is not None:
-                solver, cap = s.own
-                solver.solve(ctx.kin, trial.target, np.array(trial.q0, dtype=float), cfg.tol_pos, cfg.tol_rot,
-                             cap, seed=None)
+            s.single.solve(ctx.kin, trial.target, q0, cfg.tol_pos, cfg.tol_rot, s.cap, seed=None)
+            if s.many is not None:
+                s.many.solve(ctx.kin, trial.target, q0, cfg.tol_pos, cfg.tol_rot, s.many_n * s.cap, seed=None,
+                             starts=np.array([q0, q0]))
     except Exception:  # noqa: BLE001 (the trial itself will record what goes wrong)
         pass
     finally:

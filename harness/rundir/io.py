@@ -31,6 +31,25 @@ def fmt(v) -> str:
     return str(v)
 
 
+def vector_cell(a) -> str:
+    """A float vector (any shape, flattened in C order) as one CSV cell: each value by ``repr``, separated
+    by spaces; empty for None."""
+    if a is None:
+        return ""
+    return " ".join(map(repr, np.asarray(a, dtype=float).ravel().tolist()))
+
+
+def vector_of(cell: str, width: int | None = None) -> np.ndarray | None:
+    """The float vector of a :func:`vector_cell`; None for an empty cell. ValueError when a value is not a
+    number, or when ``width`` is given and the length is not a positive multiple of it."""
+    if cell == "":
+        return None
+    a = np.array([float(x) for x in cell.split(" ")], dtype=float)
+    if width is not None and (a.size == 0 or a.size % width):
+        raise ValueError(f"{a.size} values, expected a multiple of {width}")
+    return a
+
+
 def csv_line(values) -> str:
     """One CSV line (with its newline) of ``values``."""
     buf = io.StringIO()

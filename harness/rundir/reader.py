@@ -110,6 +110,10 @@ class RunDir:
         with open(self.summary_path, newline="") as f:
             return [r for r in csv.DictReader(f)]
 
+    def summary_families(self) -> dict[Key, str]:
+        """summary.csv's solver family of each group, as written."""
+        return {(r["robot"], r["solver"], r["suite"]): r.get("family", "") for r in self.summary_dicts()}
+
     def summary_values(self) -> dict[Key, dict[str, float | None]]:
         """summary.csv parsed: (robot, solver, suite) -> {column: float, or None for an empty cell}.
 
@@ -155,9 +159,10 @@ class RunDir:
 
     # --- trials.csv --------------------------------------------------------------------------
 
-    def trial_times(self, counts: dict | None = None) -> dict[Key, dict[int, float]] | None:
+    def trial_times(self, counts: dict | None = None, outcomes: dict | None = None) -> dict[Key, dict[int, float]] | None:
         """Per group, trial -> time_per_iter_s [s] of its trials with at least one iteration; None
-        without trials.csv. ``counts``, when given, gets the number of rows of each group.
+        without trials.csv. ``counts``, when given, gets the number of rows of each group; ``outcomes``,
+        per group, trial -> (seed, success, iterations or None) of every trial.
 
         Raises:
             RunError: a trials.csv without the columns this needs, or a cell that is not a number
@@ -182,6 +187,13 @@ class RunDir:
                         k = (r["robot"], r["solver"], r["suite"])
                         counts[k] = counts.get(k, 0) + 1
                     it, tpi = r["iterations"].strip(), r["time_per_iter_s"].strip()
+                    if outcomes is not None:
+                        try:
+                            rec = (r["seed"], r["success"] == "1", float(it) if it else None)
+                            outcomes.setdefault((r["robot"], r["solver"], r["suite"]), {})[int(r["trial"])] = rec
+                        except ValueError:
+                            raise RunError(f"{self._where(f)} line {lineno}: trial={r['trial']!r}, "
+                                           f"iterations={it!r} must be numbers") from None
                     if not it or not tpi:
                         continue
                     try:

@@ -14,9 +14,15 @@ TRIAL_COLUMNS = ("robot", "solver", "suite", "trial", "seed", "success", "pose_o
 # The sim suites' episode columns, after the others (empty for the point suites).
 SIM_COLUMNS = ("sim_time_s", "steps", "track_err_max", "track_err_rms", "qd_demand_peak", "qd_peak",
                "vel_limit_hits", "jerk_rms", "flips", "step_time_p50_s", "step_time_p99_s")
-TRIAL_COLUMNS = TRIAL_COLUMNS + SIM_COLUMNS
+# What a trial was given and what it answered, so that every verdict can be re-checked from the files
+# (``ikbench verify``): cells of space-separated floats (``io.vector_cell``). target: the pose, p (3) [m]
+# then R (9) row-major, one per frame for a path; q_start: the trial's start; q_answer: the answer kept
+# (a path's: every frame's, frame after frame; a sim episode's: the final measured q), empty where the
+# solver gave none.
+ANSWER_COLUMNS = ("target", "q_start", "q_answer")
+TRIAL_COLUMNS = TRIAL_COLUMNS + SIM_COLUMNS + ANSWER_COLUMNS
 SIM_SUMMARY_COLUMNS = tuple(f"{c}_{stat}" for c in SIM_COLUMNS for stat in ("median", "p95"))
-SUMMARY_COLUMNS = ("robot", "solver", "suite", "n", "success_rate", "success_ci_low", "success_ci_high",
+SUMMARY_COLUMNS = ("robot", "solver", "family", "suite", "n", "success_rate", "success_ci_low", "success_ci_high",
                    "pose_ok_rate", "iters_median", "searches_median", "time_median_s", "time_p95_s",
                    "time_fail_median_s", "time_norm_median", "pos_err_median", "pos_err_p95", "pos_err_p99",
                    "pos_err_excess_median", "rot_err_median", "rot_err_p95", "rot_err_p99", "max_dq_norm_p95",
@@ -29,7 +35,8 @@ SUMMARY_TIME_COLUMNS = ("time_median_s", "time_p95_s", "time_fail_median_s", "ti
                         "step_time_p50_s_median", "step_time_p50_s_p95", "step_time_p99_s_median",
                         "step_time_p99_s_p95")
 FRAME_TIME_COLUMNS = ("step_time_s",)
-NUMERIC_SUMMARY_COLUMNS = tuple(c for c in SUMMARY_COLUMNS if c not in KEY_COLUMNS)
+TEXT_SUMMARY_COLUMNS = KEY_COLUMNS + ("family",)
+NUMERIC_SUMMARY_COLUMNS = tuple(c for c in SUMMARY_COLUMNS if c not in TEXT_SUMMARY_COLUMNS)
 LIMIT_TOL = 1e-9  # [rad] or [m]: a joint further than this outside its limits counts as a violation
 
 RUN_JSON = "run.json"

@@ -202,9 +202,13 @@ class Summary:
     P95 = ("time_s", "pos_err", "rot_err", "max_dq_norm", "max_dq_raw")
     P99 = ("pos_err", "rot_err")
 
-    def __init__(self, spill_dir=None, hold: int = HOLD_VALUES):
+    SUCCESS_ONLY = ("time_s", "time_norm")  # the headline times are those of the successes
+    FAIL_ONLY = ("time_fail",)  # time_s of the trials that did not succeed
+
+    def __init__(self, spill_dir=None, hold: int = HOLD_VALUES, family: str = ""):
         names = set(self.MEDIAN) | set(self.P95) | set(SIM_COLUMNS)
         self.cols = {c: Column(spill_dir, hold) for c in sorted(names)}
+        self.family = family
         self.key = None
         self.n = self.k = self.pose_ok = self.violations = 0
         self.branches: set[str] = set()  # at most the closed forms' 8 labels
@@ -218,8 +222,10 @@ class Summary:
         self.k += ok
         self.pose_ok += row["pose_ok"] == "1"
         for c, col in self.cols.items():
+            if (c in self.SUCCESS_ONLY and not ok) or (c in self.FAIL_ONLY and ok):
+                continue
             v = _f(row["time_s" if c == "time_fail" else c])
-            if v is not None and (c != "time_fail" or not ok):
+            if v is not None:
                 col.add(v)
         lv = _f(row["limit_violation"])
         if lv is not None and lv > LIMIT_TOL:
@@ -237,7 +243,7 @@ class Summary:
         n, k, c = self.n, self.k, self.cols
         lo, hi = wilson(k, n)
         return {
-            "robot": self.key[0], "solver": self.key[1], "suite": self.key[2], "n": n,
+            "robot": self.key[0], "solver": self.key[1], "family": self.family, "suite": self.key[2], "n": n,
             "success_rate": k / n, "success_ci_low": lo, "success_ci_high": hi,
             "pose_ok_rate": self.pose_ok / n,
             "iters_median": c["iterations"].median(),
@@ -260,21 +266,75 @@ class Summary:
         }
 
 
-def summarize(rows, spill_dir=None, hold: int = HOLD_VALUES) -> dict:
-    """The summary row of one robot x solver x suite from its trials.csv rows (dicts of strings).
+def summarize(rows, spill_dir=None, hold: int = HOLD_VALUES, family: str = "") -> dict:
+    """The summary row of one robot x solver x suite from its trials.csv rows (dicts of strings), its
+    solver of ``family``.
 
     success_rate = successes / n, where error and timeout trials count as failures (a success is
-    the pose within tolerance and q inside the limits); pose_ok_rate the same for the pose alone;
+    the pose within tolerance and q inside the joint limits); pose_ok_rate the same for the pose alone;
     the medians and percentiles (numpy's, linear interpolation) are over the trials that have the
-    value; time_fail_median_s is the median time of the trials that did not succeed;
+    value; time_median_s, time_p95_s and time_norm_median are over the successes (empty without
+    one), time_fail_median_s over the trials that did not succeed;
     limit_violations counts trials with limit_violation > LIMIT_TOL; branches the distinct values of
     branch (empty when no trial has one: no closed form, the trajectory suite, or no success). Memory is bounded whatever the
     number of rows (:class:`Summary`).
     """
-    acc = Summary(spill_dir, hold)
+    acc = Summary(spill_dir, hold, family)
     try:
         for r in rows:
             acc.add(r)
         return acc.result()
     finally:
         acc.close()
+
+
+def mcnemar_exact(b: int, c: int) -> float:
+    """Two-sided exact McNemar p of ``b`` and ``c`` discordant pairs: under no difference each discordant
+    pair falls either way with probability 1/2, so p = min(1, 2 P(X <= min(b, c))), X ~ Binomial(b + c, 1/2).
+    1 when there is no discordant pair."""
+    if b < 0 or c < 0:
+        raise ValueError("discordant counts must be >= 0")
+    m = b + c
+    if m == 0:
+        return 1.0
+    k = min(b, c)
+    tail = sum(math.comb(m, i) for i in range(k + 1))
+    return min(1.0, float(2 * tail / (2 ** m)) if m < 1000 else math.exp(math.log(2 * tail) - m * math.log(2)))
+
+
+def paired_drop_interval(b: int, c: int, n: int, z: float = WILSON_Z) -> tuple[float, float, float]:
+    """(drop, low, high) of the success rate from A to B over n paired trials, b of them solved by A alone
+    and c by B alone: drop = (b - c) / n, and its 95% interval conditional on the b + c discordant pairs,
+    (b + c) / n (2 pi - 1) at the ends of the Wilson interval of pi = b / (b + c). [0, 0] when no pair is
+    discordant: unchanged deterministic code on the same targets differs in none."""
+    if n <= 0:
+        raise ValueError("paired_drop_interval needs n >= 1")
+    m = b + c
+    if m == 0:
+        return 0.0, 0.0, 0.0
+    lo, hi = wilson(b, m, z)
+    f = m / n
+    return (b - c) / n, f * (2 * lo - 1), f * (2 * hi - 1)
+
+
+BOOTSTRAP = 2000  # resamples of a bootstrap interval
+BOOTSTRAP_SEED = 0
+
+
+def median_ratio_ci(a, b, resamples: int = BOOTSTRAP, seed: int = BOOTSTRAP_SEED) -> tuple[float, float, float]:
+    """(median, low, high) of the paired ratios a_i / b_i (positive, finite) with a 95% percentile bootstrap
+    interval over ``resamples`` resamples of the pairs (seeded: the same data give the same interval).
+    NaNs without a pair."""
+    r = np.asarray(a, dtype=float) / np.asarray(b, dtype=float)
+    r = r[np.isfinite(r) & (r > 0)]
+    m = r.size
+    if m == 0:
+        return math.nan, math.nan, math.nan
+    rng = np.random.default_rng(seed)
+    meds = np.empty(resamples)
+    step = max(1, (1 << 22) // m)  # resamples per chunk: at most ~4M indices in memory
+    for i in range(0, resamples, step):
+        k = min(step, resamples - i)
+        meds[i:i + k] = np.median(r[rng.integers(0, m, size=(k, m))], axis=1)
+    lo, hi = np.percentile(meds, [2.5, 97.5])
+    return float(np.median(r)), float(lo), float(hi)
