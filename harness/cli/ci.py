@@ -1,14 +1,23 @@
-"""``ikbench compare`` and ``ikbench gate``: the command lines of :mod:`harness.ci`."""
+"""``ikbench verify``, ``ikbench compare`` and ``ikbench gate``: the command lines of :mod:`harness.ci`."""
 
 from __future__ import annotations
 
-from ..ci import compare, gate
+from ..ci import compare, gate, verify
 from ..ci.remeasure import DEFAULT_CONFIRM
 from .args import confirm_count, number
 
 
 def add_subcommands(sub) -> None:
-    """Register ``ikbench compare`` and ``ikbench gate``."""
+    """Register ``ikbench verify``, ``ikbench compare`` and ``ikbench gate``."""
+    p = sub.add_parser("verify", help="re-check every verdict of a run from its stored answers; exit 1 on a "
+                                      "mismatch",
+                       description="Re-check every trial of run DIR from the target, start and answer kept in its "
+                                   "trials.csv: MuJoCo FK (and pinocchio's, where installed) and the joint limits "
+                                   "against the run's tolerances; exit 1 naming the rows whose verdict or errors "
+                                   "disagree with their answer.")
+    p.add_argument("dir", metavar="DIR", help="a run directory written by ikbench run")
+    p.set_defaults(func=lambda a: verify.run_verify(a.dir))
+
     p = sub.add_parser("compare", help="compare two runs; exit 1 on a regression beyond the thresholds",
                        description="Compare NEW against BASE per robot x solver x suite; exit 1 if NEW is slower "
                                    "or less reliable beyond the thresholds (rules: docs/ci.md).")
