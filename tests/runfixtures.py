@@ -1,7 +1,7 @@
 """Small run directories (summary.csv, trials.csv, run.json) for the compare and gate tests.
 
-The summaries are computed from the trials the same way DESIGN.md defines them, so a
-fixture is a consistent run, not a hand-written table.
+The summaries are computed from the trials the same way DESIGN.md defines them (the times of the
+successes, the failures' apart), so a fixture is a consistent run, not a hand-written table.
 """
 
 from __future__ import annotations
@@ -58,12 +58,15 @@ def make_run(directory: Path, groups: list[dict], seed: int = 0, args: dict | No
                 "time_norm": repr(float(times[i] / calib)) if g["norm"] else "", "max_dq_norm": 0.3,
                 "min_manipulability": 0.05, "limit_violation": 0})
         lo, hi = wilson(g["successes"], n)
+        ok, fail = times[np.array(succ, bool)], times[~np.array(succ, bool)]
         summary.append({
-            "robot": g["robot"], "solver": g["solver"], "suite": g["suite"], "n": n,
+            "robot": g["robot"], "solver": g["solver"], "family": "differential", "suite": g["suite"], "n": n,
             "success_rate": g["successes"] / n, "success_ci_low": lo, "success_ci_high": hi,
             "pose_ok_rate": g["successes"] / n, "iters_median": g["iters"], "searches_median": 1,
-            "time_median_s": float(np.median(times)), "time_p95_s": float(np.percentile(times, 95)),
-            "time_norm_median": float(np.median(times / calib)) if g["norm"] else "",
+            "time_median_s": float(np.median(ok)) if ok.size else "",
+            "time_p95_s": float(np.percentile(ok, 95)) if ok.size else "",
+            "time_fail_median_s": float(np.median(fail)) if fail.size else "",
+            "time_norm_median": float(np.median(ok / calib)) if g["norm"] and ok.size else "",
             "pos_err_median": 1e-5, "pos_err_p95": 1e-5, "pos_err_p99": 1e-5, "rot_err_median": 1e-4,
             "rot_err_p95": 1e-4, "rot_err_p99": 1e-4, "max_dq_norm_p95": 0.3, "limit_violations": 0})
     files = [("summary.csv", SUMMARY_COLUMNS, summary)]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 
 import pytest
@@ -11,6 +12,7 @@ from harness import cli
 from harness.ci.compare import compare
 from harness.ci.runs import load_run
 from harness.rundir import SUMMARY_COLUMNS, newcombe_drop_interval
+from harness.rundir.stats import mcnemar_exact, paired_drop_interval
 from runfixtures import make_run, standard_groups, wilson
 
 KEY = ("panda", "dls", "reachable")
@@ -49,7 +51,7 @@ def test_identical_runs_compare_clean_with_every_group_ok(tmp_path, capsys):
             for suite in ("reachable", "unreachable"):
                 assert line_of(out, robot, solver, suite).split("  ")[-1].startswith("ok (")
     assert "no regression in 8 groups" in out
-    assert "slower when the time_floor_norm ratio (paired by blocks of trials) > 1.25" in out
+    assert "slower when the time_floor_norm ratio (paired by blocks of trials) or the iterations per solve > 1.25" in out
 
 
 def test_a_fifty_percent_slower_solver_is_a_regression_named_in_the_table(tmp_path, capsys):
@@ -91,7 +93,7 @@ def test_medians_of_normalised_times_are_the_basis_without_trials_csv(tmp_path, 
     new = make_run(tmp_path / "new", standard_groups(SLOW_HOST), call_floor=1.6e-5, trials=False)
     rc, out, _ = run_cli(capsys, base, new)
     assert rc == 0
-    assert "slower when the time_norm_median ratio > 1.25" in out
+    assert "slower when the time_norm_median ratio or the iterations per solve > 1.25" in out
     new = make_run(tmp_path / "new2", standard_groups({KEY: {"slowdown": 1.5}}), trials=False)
     rc, out, _ = run_cli(capsys, base, new)
     assert rc == 1
@@ -104,7 +106,7 @@ def test_seconds_are_the_basis_when_a_run_lacks_normalised_times(tmp_path, capsy
     new = make_run(tmp_path / "new", standard_groups({KEY: {"machine": 1.6}}))
     rc, out, _ = run_cli(capsys, base, new)
     assert rc == 1
-    assert "slower when the time_median_s ratio > 1.25" in out
+    assert "slower when the time_median_s ratio or the iterations per solve > 1.25" in out
     assert "REGRESSION: time x1.60 > 1.25" in line_of(out, *KEY)
 
 
@@ -127,9 +129,23 @@ def test_a_success_drop_within_sampling_noise_is_quiet(tmp_path, capsys):
 
 
 def test_a_success_drop_beyond_its_interval_is_a_regression(tmp_path, capsys):
-    """20/20 -> 14/20: the whole 95% interval of the drop lies above 1 pp, so exit 1 and the interval is printed."""
+    """20/20 -> 14/20 on the same targets: 6 solved by BASE alone, none by NEW alone; the paired 95% interval
+    of the drop lies above 1 pp, so exit 1 with the discordant counts, McNemar's p and the interval."""
     base = make_run(tmp_path / "base", standard_groups())
     new = make_run(tmp_path / "new", standard_groups({KEY: {"successes": 14}}))
+    rc, out, _ = run_cli(capsys, base, new)
+    assert rc == 1
+    d, lo, hi = paired_drop_interval(6, 0, 20)
+    line = line_of(out, *KEY)
+    assert (f"REGRESSION: success -30.0 pp (paired: 6 targets solved in BASE alone, 0 in NEW alone, McNemar p "
+            f"{mcnemar_exact(6, 0):.2g}; 95% interval of the drop {100 * lo:.1f}..{100 * hi:.1f} > 1)") in line
+    assert " 6/0 " in line
+
+
+def test_without_trials_the_drop_interval_is_newcombes(tmp_path, capsys):
+    """Bare summaries cannot be paired: 20/20 -> 14/20 is judged by Newcombe's interval of the two rates."""
+    base = make_run(tmp_path / "base", standard_groups(), trials=False)
+    new = make_run(tmp_path / "new", standard_groups({KEY: {"successes": 14}}), trials=False)
     rc, out, _ = run_cli(capsys, base, new)
     assert rc == 1
     lo_b, hi_b = wilson(20, 20)
@@ -137,6 +153,66 @@ def test_a_success_drop_beyond_its_interval_is_a_regression(tmp_path, capsys):
     lo, hi = newcombe_drop_interval(1.0, lo_b, hi_b, 0.7, lo_n, hi_n)
     assert f"REGRESSION: success -30.0 pp (95% interval of the drop {100 * lo:.1f}..{100 * hi:.1f} > 1)" \
         in line_of(out, *KEY)
+
+
+def test_lost_and_gained_targets_offset_only_when_paired(tmp_path):
+    """Paired, a change that loses 2 targets and gains 2 others is no drop at all, and McNemar's p is 1."""
+    base = load_run(make_run(tmp_path / "base", standard_groups({KEY: {"successes": 18}})), "BASE")
+    flipped = make_run(tmp_path / "new", standard_groups({KEY: {"successes": 18}}))
+    rows = list(csv.reader(open(flipped / "trials.csv")))
+    h = rows[0]
+    for r in rows[1:]:  # trials 0 and 1 now fail, 18 and 19 succeed
+        if (r[0], r[1], r[2]) == KEY and int(r[3]) in (0, 1, 18, 19):
+            ok = int(r[3]) >= 18
+            r[h.index("success")] = r[h.index("pose_ok")] = str(int(ok))
+    with open(flipped / "trials.csv", "w", newline="") as f:
+        csv.writer(f).writerows(rows)
+    g = next(g for g in compare(base, load_run(flipped, "NEW")).groups if g.key == KEY)
+    assert g.pairs == (20, 2, 2, 1.0) and g.success_drop_pp == 0.0 and not g.regressed
+
+
+def test_more_iterations_per_solve_is_a_regression(tmp_path, capsys):
+    """2.5x the iterations at the same time per iteration: the time floor cannot see it, the iteration check
+    does (exit 1, "iterations per solve x2.50 > 1.25")."""
+    base = make_run(tmp_path / "base", standard_groups())
+    new = make_run(tmp_path / "new", standard_groups({KEY: {"iters": 30, "time_s": 2.5e-3}}))
+    rc, out, _ = run_cli(capsys, base, new)
+    assert rc == 1
+    assert "iterations per solve x2.50 > 1.25" in line_of(out, *KEY)
+
+
+@pytest.mark.parametrize("change, phrase", [
+    ({"n": 50}, "n (BASE 20, NEW 50)"),
+    ({"protocol": "single"}, "protocol (BASE 'searches', NEW 'single')"),
+    ({"searches": 100}, "searches (BASE 10, NEW 100)"),
+    ({"max_iters": 300}, "max_iters (BASE 200, NEW 300)"),
+    ({"timeout": 5.0}, "timeout (BASE 30.0, NEW 5.0)"),
+    ({"start": "home"}, "start (BASE 'random', NEW 'home')"),
+    ({"seed": 1}, "seed (BASE 0, NEW 1)"),
+])
+def test_runs_made_under_other_rules_are_refused_in_one_line(tmp_path, capsys, change, phrase):
+    """A change of n, protocol, searches, cap, timeout, start or seed is not a regression of the code: exit 2,
+    one line naming what differs."""
+    rules = {"tol_pos": 1e-4, "tol_rot": 1e-3, "strict": False, "n": 20, "seed": 0, "start": "random",
+             "protocol": "searches", "searches": 10, "max_iters": 200, "timeout": 30.0}
+    base = make_run(tmp_path / "base", standard_groups(), args=rules)
+    new = make_run(tmp_path / "new", standard_groups(), args=dict(rules, **change))
+    rc, out, err = run_cli(capsys, base, new)
+    assert (rc, out) == (2, "")
+    assert err == (f"ikbench: error: runs made under different rules are not compared: {phrase}; re-run one with "
+                   f"the other's arguments\n")
+
+
+def test_runs_with_other_plugins_are_refused(tmp_path, capsys):
+    """The plugins recorded in run.json are part of the rules: a solver may come from one."""
+    base = make_run(tmp_path / "base", standard_groups())
+    new = make_run(tmp_path / "new", standard_groups())
+    for d, plugins in ((base, []), (new, ["my_solver"])):
+        meta = json.loads((d / "run.json").read_text())
+        meta["plugins"] = plugins
+        (d / "run.json").write_text(json.dumps(meta))
+    rc, _, err = run_cli(capsys, base, new)
+    assert rc == 2 and "plugins (BASE none, NEW my_solver)" in err
 
 
 def test_a_success_drop_on_large_samples_is_caught_at_a_few_points(tmp_path):
@@ -181,7 +257,8 @@ def rewrite_summary(path, transform):
     ("columns", "ikbench: error: NEW {new}/summary.csv: columns do not match summary.csv: "
                 "missing time_norm_median; unexpected time_norm\n"),
     ("suites", "ikbench: error: runs of different suites: BASE has reachable, unreachable; NEW has reachable\n"),
-    ("tolerance", "ikbench: error: runs with different tol_pos: BASE has 0.0001, NEW has 1e-05\n"),
+    ("tolerance", "ikbench: error: runs made under different rules are not compared: tol_pos (BASE 0.0001, NEW 1e-05); "
+                  "re-run one with the other's arguments\n"),
     ("value", "ikbench: error: NEW {new}/summary.csv line 2: success_rate='high' is not a number\n"),
     ("slowdown", "ikbench: error: --max-slowdown must be a ratio >= 1 (1.25 = 25% slower), got 0.9\n"),
     ("not_number", "ikbench: error: argument --max-success-drop: must be a number, got 'one'\n"),
@@ -204,7 +281,7 @@ def test_bad_input_exits_2_with_one_line_naming_the_problem(tmp_path, capsys, ca
     elif case == "value":
         make_run(new, standard_groups())
         rewrite_summary(new / "summary.csv",
-                        lambda rows: [rows[0], rows[1][:4] + ["high"] + rows[1][5:]] + rows[2:])
+                        lambda rows: [rows[0], rows[1][:5] + ["high"] + rows[1][6:]] + rows[2:])
     elif case in ("slowdown", "not_number"):
         make_run(new, standard_groups())
         extra = ["--max-slowdown", "0.9"] if case == "slowdown" else ["--max-success-drop", "one"]
@@ -223,7 +300,7 @@ def test_summary_columns_are_those_of_design_md():
     unreachable suite's excess error besides; the analytic ground truth's branches come with it), then the
     median and p95 of each sim column."""
     assert SUMMARY_COLUMNS == (
-        "robot", "solver", "suite", "n", "success_rate", "success_ci_low", "success_ci_high", "pose_ok_rate",
+        "robot", "solver", "family", "suite", "n", "success_rate", "success_ci_low", "success_ci_high", "pose_ok_rate",
         "iters_median", "searches_median", "time_median_s", "time_p95_s", "time_fail_median_s", "time_norm_median",
         "pos_err_median", "pos_err_p95", "pos_err_p99", "pos_err_excess_median", "rot_err_median", "rot_err_p95",
         "rot_err_p99", "max_dq_norm_p95", "max_dq_raw_p95", "limit_violations", "branches",

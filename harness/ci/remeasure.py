@@ -17,10 +17,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-from robots.errors import RunError
+from robots.errors import InputError, RunError
 
 from ..run import run as run_benchmark
-from ..run.config import RunConfig
+from ..run.config import RunConfig, load_plugins
 from ..run.machine import git_commit
 from .runs import Key, Run, load_run, pool
 
@@ -36,11 +36,12 @@ def check_attempts(attempts) -> int:
 
 def rerun_config(run: Run, key: Key) -> RunConfig:
     """The RunConfig that re-measures one robot x solver x suite of ``run``: its run.json arguments
-    (seed, start, n, tolerances, iteration cap, batch, workers), that group alone, local workers.
+    (seed, start, n, tolerances, iteration cap, batch, workers), that group alone, local workers, with
+    the plugin modules the run recorded loaded here.
 
     Raises:
-        RunError: run.json has no usable arguments, or it was made at another git commit than
-            the code here (a rerun would measure different code).
+        RunError: run.json has no usable arguments, it was made at another git commit than the code
+            here (a rerun would measure different code), or a plugin it recorded cannot be loaded.
     """
     args = run.meta.args
     if not all(k in args for k in ("robots", "solvers", "suites", "seed", "n")):
@@ -49,6 +50,12 @@ def rerun_config(run: Run, key: Key) -> RunConfig:
     here = git_commit().get("commit")
     if made_at and here and made_at != here:
         raise RunError(f"the run was made at commit {made_at[:12]}, the code here is {here[:12]}")
+    recorded = [m for m in (run.meta.data.get("plugins") or []) if isinstance(m, str)]
+    if recorded:  # the solver may live in a plugin: re-measure with the run's own, or not at all
+        try:
+            load_plugins(recorded)
+        except InputError as e:
+            raise RunError(f"the run used plugin(s) {', '.join(recorded)}, which cannot be loaded here: {e}") from None
     d = dict(args, robots=[key[0]], solvers=[key[1]], suites=[key[2]], executor="local", scheduler=None)
     try:
         return RunConfig.from_dict(d)

@@ -37,6 +37,7 @@ class Run:
         meta: its run.json (empty when there is none).
         has_floor: trials.csv and a calibration in run.json: time_floor_norm computed.
         per_iter: key -> {trial: time_per_iter_s / call_floor_s}.
+        outcomes: key -> {trial: (seed, success, iterations or None)} from trials.csv (empty without it).
     """
 
     label: str
@@ -45,6 +46,7 @@ class Run:
     meta: RunMeta = field(default_factory=RunMeta)
     has_floor: bool = False
     per_iter: dict = field(default_factory=dict)
+    outcomes: dict = field(default_factory=dict)
 
     @property
     def suites(self) -> set[str]:
@@ -61,7 +63,8 @@ def load_run(path: str | Path, label: str) -> Run:
     d = RunDir.open(path, label, require=(SUMMARY,))
     rows = d.summary_values()
     counts: dict = {}
-    per_trial = d.trial_times(counts)
+    outcomes: dict = {}
+    per_trial = d.trial_times(counts, outcomes)
     if per_trial is not None:  # trials.csv must hold every trial the summary counts, or its times mislead
         for key, values in rows.items():
             n = values.get("n")
@@ -74,7 +77,7 @@ def load_run(path: str | Path, label: str) -> Run:
     for key, values in rows.items():
         x = per_iter.get(key)
         values[FLOOR_METRIC] = min(x.values()) if x else None
-    return Run(label, d.summary_path, rows, d.meta, has_floor, per_iter)
+    return Run(label, d.summary_path, rows, d.meta, has_floor, per_iter, outcomes)
 
 
 def same_trials(base: Run, new: Run) -> bool:
