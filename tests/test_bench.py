@@ -31,7 +31,17 @@ def needs(*peers):
 
 
 def rows_of(out: str, robot: str) -> dict[str, list[str]]:
-    """The table rows of ``robot``, by line label (the solver column may hold spaces: 'lm-fast kernel')."""
+    """The table rows of ``robot``, by line label (the solver column may hold spaces: 'lm-fast kernel'), the
+    family column left out (families_of has it)."""
+    return {label: cells[1:] for label, cells in _cells(out, robot).items()}
+
+
+def families_of(out: str, robot: str) -> dict[str, str]:
+    """Each line's family, by line label."""
+    return {label: cells[0] for label, cells in _cells(out, robot).items()}
+
+
+def _cells(out: str, robot: str) -> dict[str, list[str]]:
     rows = {}
     for line in out.split("\nend: ")[0].splitlines():
         if not line.startswith(robot + " ") or "batch" in line or "threads" in line:
@@ -97,8 +107,11 @@ def test_bench_goal_check_prints_a_verdict_per_goal_and_arm(ur5e_run):
     assert f"solve {lines['analytic'].median * 1e6:.1f} us, kernel {lines['analytic kernel'].median * 1e6:.1f} us" in tail[2]
 
 
-def _line(robot, name, kind, times, ok):
-    return bench.Line(robot, name, kind, np.array(times, float), np.array(ok, bool), np.ones(len(times)))
+def _line(robot, name, kind, times, ok, family=None):
+    family = family or ("peer" if kind in ("peer", "direct") else "analytic" if name.startswith("analytic") else
+                        "numerical")
+    return bench.Line(robot, name, kind, np.array(times, float), np.array(ok, bool), np.ones(len(times)),
+                      family=family)
 
 
 def test_goals_rules_on_constructed_lines():
@@ -116,17 +129,23 @@ def test_goals_rules_on_constructed_lines():
     assert [g[2] for g in good] == ["met", "met", "met"]
     bad = bench.goals(results(20e-6, 98e-6, [True] * 998 + [False] * 2, 5.1e-6), strict)
     assert [g[2] for g in bad] == ["not met", "not met", "not met"]
-    assert "4.9x on 1000 targets (n=1000; the goal asks for 10000)" in bad[0][1]
+    assert "4.9x on 998 targets (n=1000; the goal asks for 10000)" in bad[0][1]  # the targets both solved
+    assert "lm-fast (numerical) median" in bad[0][1] and "rtb-lm direct's (peer, numerical)" in bad[0][1]
     loose = bench.goals(results(20e-6, 100e-6, [True] * 1000, 5e-6), dict(tol_pos=1e-4, tol_rot=1e-3))
     assert loose[1][2] == "not checked" and "looser than the goal's" in loose[1][1]
     assert len(bench.goals(results(20e-6, 100e-6, [True] * 1000, 9e-6, "iiwa7"), strict)) == 2
 
 
 def test_speedup_is_on_the_targets_both_lines_solved():
-    """vs X direct = X's median / the line's median over the first min(n) trials of both; none for peer lines."""
+    """vs X direct = X's median / the line's median over the trials both ran and both solved; none for peer
+    lines."""
     ref = _line("ur5e", "rtb-lm direct", "direct", [1.0, 2.0, 3.0, 100.0, 100.0], [True] * 5)
     own = _line("ur5e", "lm-fast", "own", [0.5, 0.5, 0.5], [True] * 3)
     assert bench.speedup(ref, own) == pytest.approx(2.0 / 0.5)
+    failed = _line("ur5e", "lm-fast", "own", [0.5, 9.0, 0.5], [True, False, True])  # trial 1 out: both medians
+    assert bench.speedup(ref, failed) == pytest.approx(2.0 / 0.5)
+    ref_fails = _line("ur5e", "rtb-lm direct", "direct", [1.0, 2.0, 3.0], [False, True, True])
+    assert bench.speedup(ref_fails, own) == pytest.approx(2.5 / 0.5)
     assert math.isnan(bench.speedup(ref, _line("ur5e", "pybullet", "peer", [1.0], [True])))
     assert math.isnan(bench.speedup(None, own))
 
@@ -200,10 +219,14 @@ def test_bench_peer_lines_and_their_direct_calls(capsys):
     assert list(rows) == ["lm-fast", "lm-fast kernel", "rtb-lm", "rtb-lm direct", "pybullet", "pybullet direct"]
     assert [rows[k][0] for k in rows] == ["12", "12", "4", "12", "4", "12"]
     lines = res["robots"]["panda"]["lines"]
-    x = lines["rtb-lm direct"].median / lines["lm-fast"].median
-    y = lines["pybullet direct"].median / lines["lm-fast"].median
-    assert rows["lm-fast"][9:11] == [f"{x:.1f}x", f"{y:.1f}x"]
-    assert f"{x:.1f}x on 12 targets" in out.split("goals (")[1]
+    f = lines["lm-fast"]
+    both = [lines[d].ok & f.ok for d in ("rtb-lm direct", "pybullet direct")]
+    x, y = (np.median(lines[d].times[b]) / np.median(f.times[b]) for d, b in zip(("rtb-lm direct", "pybullet direct"),
+                                                                                  both))
+    assert rows["lm-fast"][9:11] == [f"{x:.1f}x", f"{y:.1f}x"]  # on the targets both solved
+    assert f"{x:.1f}x on {int(both[0].sum())} targets" in out.split("goals (")[1]
+    assert families_of(out, "panda") == {"lm-fast": "numerical", "lm-fast kernel": "numerical", "rtb-lm": "peer",
+                                         "rtb-lm direct": "peer", "pybullet": "peer", "pybullet direct": "peer"}
     assert np.array_equal(lines["rtb-lm"].ok, lines["rtb-lm direct"].ok[:4])
     assert np.array_equal(lines["pybullet"].ok, lines["pybullet direct"].ok[:4])
 

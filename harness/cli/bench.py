@@ -36,8 +36,10 @@ def add_subcommand(sub) -> None:
     p.add_argument("--seed", type=nonneg_int, metavar="S", help="suite seed (default 0)")
     p.add_argument("--tol-pos", type=pos_float, metavar="M", help=f"[m] (default {d['tol_pos']:g})")
     p.add_argument("--tol-rot", type=pos_float, metavar="RAD", help=f"[rad] (default {d['tol_rot']:g})")
+    p.add_argument("--searches", type=pos_int, metavar="N",
+                   help=f"searches per target, from the same seeded starts for every line (default {d['searches']})")
     p.add_argument("--max-iters", type=pos_int, metavar="K",
-                   help=f"iteration budget per solve, restarts included (default {d['max_iters']})")
+                   help=f"iteration cap of each search, the same for every line (default {d['max_iters']})")
     p.add_argument("--timeout", type=pos_float, metavar="S", help=f"per solve [s] (default {d['timeout']:g})")
     p.add_argument("--peer-budget", type=pos_float, metavar="S",
                    help=f"total time per peer line and robot [s] (default {d['peer_budget']:g})")
@@ -55,5 +57,5 @@ def cmd_bench(args) -> int:
             solver_names.insert(0, SolverSpec(bench.FAST, bench.FAST))  # the ratios are the fast path's
     bench.run(robot_names, solver_names, n=args.n, peer_n=args.peer_n, batch_n=args.batch_n,
               batch_calls=args.batch_calls, seed=args.seed, tol_pos=args.tol_pos, tol_rot=args.tol_rot,
-              max_iters=args.max_iters, timeout=args.timeout, peer_budget=args.peer_budget, csv=args.csv)
+              searches=args.searches, max_iters=args.max_iters, timeout=args.timeout, peer_budget=args.peer_budget, csv=args.csv)
     return 0

@@ -58,8 +58,9 @@ from ..rundir.io import AtomicWriter, csv_line
 from ..rundir.stats import wilson
 from ..task import suites
 from ..task.check import Checker
+from .config import DEFAULT_MAX_ITERS, DEFAULT_SEARCHES
 from .direct import direct_for
-from .timing import timed
+from .timing import no_tick, timed
 
 FAST = "lm-fast"
 ANALYTIC = "analytic"
@@ -67,7 +68,8 @@ REF_PEERS = ("rtb-lm", "pybullet")
 """The peers whose direct lines take all n trials and every own line is compared against."""
 MIN_BATCH_CALLS = 9
 DEFAULTS = dict(n=10000, peer_n=100, batch_n=20000, batch_calls=MIN_BATCH_CALLS, seed=0, tol_pos=1e-5,
-                tol_rot=1e-4, max_iters=3000, timeout=1.0, peer_budget=60.0, csv=None)
+                tol_rot=1e-4, searches=DEFAULT_SEARCHES, max_iters=DEFAULT_MAX_ITERS, timeout=1.0, peer_budget=60.0,
+                csv=None)
 
 STRICT = (1e-5, 1e-4)  # [m], [rad]: the tolerance the goals are stated at
 GOAL_N = 10000  # targets per arm the goals are stated for
@@ -76,7 +78,7 @@ GOAL_SUCCESS = 0.999
 GOAL_ANALYTIC_S = 5e-6  # [s] median of one analytic call
 GOAL_ANALYTIC_ARMS = ("ur5e", "panda")  # the arms whose closed form has the 5 us goal (the Panda at one q7)
 
-CSV_COLUMNS = ("robot", "line", "kind", "n", "successes", "success_rate", "success_ci_low", "success_ci_high",
+CSV_COLUMNS = ("robot", "line", "family", "kind", "n", "successes", "success_rate", "success_ci_low", "success_ci_high",
                "time_median_s", "time_p95_s", "time_p99_s", "solves_per_s", "iters_median", "solutions_mean",
                "errors", "vs_rtb_lm_direct", "vs_pybullet_direct", "threads", "calls", "vs_1_thread", "note")
 
@@ -97,6 +99,7 @@ class Line:
     errors: int = 0
     note: str = ""
     solutions: np.ndarray | None = None  # solutions per solve, for the closed forms
+    family: str = ""  # the solver's family (solvers.FAMILIES)
 
     @property
     def n(self) -> int:
@@ -142,7 +145,7 @@ class Line:
     def first(self, n: int) -> "Line":
         """The same line on its first ``n`` solves."""
         return Line(self.robot, self.solver, self.kind, self.times[:n], self.ok[:n], self.iterations[:n],
-                    self.errors, self.note, None if self.solutions is None else self.solutions[:n])
+                    self.errors, self.note, None if self.solutions is None else self.solutions[:n], self.family)
 
 
 def recheck(checker: Checker, target, q, tol_pos: float, tol_rot: float) -> bool:
@@ -162,92 +165,138 @@ def _short(e: BaseException) -> str:
     return " ".join(str(e).split())[:120]
 
 
+@dataclass(frozen=True)
+class Rules:
+    """The search protocol every line of the bench gets (what :class:`harness.run.protocol.Searcher`
+    reads of a run's configuration): ``searches`` searches per target from the trial's seeded starts,
+    each of at most ``max_iters`` iterations, until the first success."""
+
+    searches: int
+    max_iters: int
+    tol_pos: float
+    tol_rot: float
+    timeout: float
+    protocol: str = "searches"
+    budget_ms: float = 5.0
+
+
+def rules(opts) -> Rules:
+    return Rules(opts["searches"], opts["max_iters"], opts["tol_pos"], opts["tol_rot"], opts["timeout"])
+
+
 def time_solver(name: str, solver, kin, checker: Checker, trials, opts, budget_s: float = math.inf,
                 kind: str = "own") -> Line:
-    """Time ``solver.solve`` on each trial alone (gc off), re-check each answer; stop early past budget_s.
-    For a solver that returns every solution (``result.solutions``), success is that one passes."""
-    tol_pos, tol_rot, max_iters = opts["tol_pos"], opts["tol_rot"], opts["max_iters"]
-    timeout_ns = int(opts["timeout"] * 1e9)
+    """Time ``solver`` on each trial under the bench's search protocol (:func:`rules`: the same seeded
+    starts and per-search cap for every line; a solver that takes a start sequence gets it in one call,
+    any other one search per call), its timed calls summed per trial (gc off), each answer re-checked;
+    stop early past budget_s. A closed form that returns every solution (``result.solutions``) is one
+    call from the trial's start, and succeeds when one of its solutions passes."""
+    from .protocol import Searcher
+
+    tol_pos, tol_rot = opts["tol_pos"], opts["tol_rot"]
     t = trials[0]
+    all_solutions = solver.family == "analytic"
     try:  # warm-up, dropped: imports, model building, first-call compilation
-        solver.solve(kin, t.targets[0], np.array(t.q0), tol_pos, tol_rot, max_iters, seed=t.seed, record=False)
+        solver.solve(kin, t.targets[0], np.array(t.q0), tol_pos, tol_rot, opts["max_iters"], seed=t.seed,
+                     record=False)
     except Exception as e:  # a broken peer is reported, not fatal to the bench
         return Line(kin.robot.name, name, kind, np.zeros(0), np.zeros(0, bool), np.zeros(0), 1,
-                    f"warm-up failed: {_short(e)}")
-    all_solutions = type(solver).family == "analytic"
+                    f"warm-up failed: {_short(e)}", family=solver.family)
+    searcher = Searcher(solver, kin, checker, rules(opts), no_tick, record=False)
     times, ok, its, counts = [], [], [], []
     errors = 0
     spent = 0.0
-    solve = solver.solve
+    timeout_ns = int(opts["timeout"] * 1e9)
     for t in trials:
-        q0 = np.array(t.q0, dtype=float)
         target = t.targets[0]
-        res, err, dt = timed(lambda deadline: solve(kin, target, q0, tol_pos, tol_rot, max_iters, seed=t.seed,
-                                                    record=False, deadline_ns=deadline), timeout_ns)
-        times.append(dt)
-        spent += dt
-        if err or res is None:
-            errors += 1
-            ok.append(False)
-            its.append(math.nan)
-            counts.append(0)
-        elif all_solutions:
-            sols = res.solutions if res.solutions is not None else np.zeros((0, kin.dof))
-            ok.append(recheck_any(checker, target, sols, tol_pos, tol_rot))
-            its.append(res.iterations)
+        if all_solutions:
+            q0 = np.array(t.q0, dtype=float)
+            res, err, dt = timed(lambda deadline: solver.solve(kin, target, q0, tol_pos, tol_rot, opts["max_iters"],
+                                                               seed=t.seed, record=False, deadline_ns=deadline),
+                                 timeout_ns)
+            sols = res.solutions if not err and res is not None and res.solutions is not None else np.zeros((0, kin.dof))
+            good, iters = (not err and res is not None and recheck_any(checker, target, sols, tol_pos, tol_rot),
+                           math.nan if err or res is None else res.iterations)
             counts.append(len(sols))
         else:
-            ok.append(recheck(checker, target, res.q, tol_pos, tol_rot))
-            its.append(res.iterations)
+            found = searcher.run(target, t.q0, t.seed)
+            dt, err = found.elapsed, found.error if found.res is None else ""
+            good = found.check is not None and found.error == "" and found.check.within_limits and \
+                found.check.pose_ok(tol_pos, tol_rot)
+            iters = math.nan if found.res is None else found.iterations
+        times.append(dt)
+        spent += dt
+        errors += bool(err)
+        ok.append(bool(good))
+        its.append(iters)
         if spent > budget_s:
             break
     note = f"time budget {budget_s:g} s reached after {len(times)} solves" if len(times) < len(trials) else ""
     return Line(kin.robot.name, name, kind, np.array(times), np.array(ok, bool), np.array(its, float), errors,
-                note, np.array(counts) if all_solutions else None)
+                note, np.array(counts) if all_solutions else None, family=solver.family)
 
 
 def time_direct(name: str, fn, solver, kin, checker: Checker, trials, opts, budget_s: float = math.inf,
                 kind: str = "direct") -> Line:
-    """Time the direct call ``fn`` (a :mod:`harness.run.direct` function, built per trial outside the clock)
-    on each trial alone (gc off); its answer (one q, or every solution (k, dof)) re-checked as any other."""
-    tol_pos, tol_rot, max_iters = opts["tol_pos"], opts["tol_rot"], opts["max_iters"]
-    robot = kin.robot.name
+    """Time the direct call ``fn`` (a :mod:`harness.run.direct` function, built per call outside the clock)
+    under the bench's search protocol: one call per search from the trial's seeded starts, with the
+    adapter's one-search settings (:meth:`solvers.Solver.for_searches`), until an answer passes the
+    re-check, the calls' times summed (gc off); a project kernel that takes the start sequence gets it
+    in one call, and a closed form's call (every solution, (k, dof)) is one call from the trial's start."""
+    from .protocol import search_seed, starts
 
-    def build(t):
-        return fn(solver, kin, t.targets[0], np.array(t.q0, dtype=float), t.seed, max_iters, tol_pos, tol_rot)
+    tol_pos, tol_rot, cap, S = opts["tol_pos"], opts["tol_rot"], opts["max_iters"], opts["searches"]
+    robot = kin.robot
+    one_call = solver.family == "analytic" or solver.takes_starts
+    variant = solver.for_searches(S, cap) if solver.takes_starts else solver.for_searches(1, cap)
+
+    def calls(t):
+        """The (call, answer) of each search of trial t, built as they are needed."""
+        if solver.family == "analytic":
+            yield fn(variant, kin, t.targets[0], np.array(t.q0, dtype=float), t.seed, cap, tol_pos, tol_rot)
+            return
+        if solver.takes_starts:
+            st = starts(robot, t.q0, t.seed, 0, S)
+            yield fn(variant, kin, t.targets[0], st[0], t.seed, S * cap, tol_pos, tol_rot, starts=st)
+            return
+        for k in range(S):
+            q = np.array(t.q0, dtype=float) if k == 0 else starts(robot, t.q0, t.seed, k, 1)[0]
+            yield fn(variant, kin, t.targets[0], q, search_seed(t.seed, k), cap, tol_pos, tol_rot)
 
     try:  # warm-up, dropped
-        call, answer = build(trials[0])
+        call, answer = next(calls(trials[0]))
         answer(call(None))
     except Exception as e:
-        return Line(robot, name, kind, np.zeros(0), np.zeros(0, bool), np.zeros(0), 1, f"warm-up failed: {_short(e)}")
+        return Line(robot.name, name, kind, np.zeros(0), np.zeros(0, bool), np.zeros(0), 1,
+                    f"warm-up failed: {_short(e)}", family=solver.family)
     times, ok, counts = [], [], []
     errors = 0
     spent = 0.0
     for t in trials:
-        call, answer = build(t)
-        raw, err, dt = timed(call, 0)
-        times.append(dt)
-        spent += dt
-        Q = None
-        if not err:
-            try:
-                Q = np.atleast_2d(np.asarray(answer(raw), dtype=float))
-            except Exception as e:
-                err = _short(e)
-        if err:
-            errors += 1
-            ok.append(False)
-            counts.append(0)
-        else:
-            ok.append(recheck_any(checker, t.targets[0], Q, tol_pos, tol_rot))
-            counts.append(len(Q))
+        total, good, n_sol, err = 0.0, False, 0, ""
+        for call, answer in calls(t):
+            raw, err, dt = timed(call, 0)
+            total += dt
+            if not err:
+                try:
+                    Q = np.atleast_2d(np.asarray(answer(raw), dtype=float))
+                    n_sol = len(Q)
+                    good = recheck_any(checker, t.targets[0], Q, tol_pos, tol_rot)
+                except Exception as e:
+                    err = _short(e)
+            if err or good or one_call:
+                break
+        times.append(total)
+        spent += total
+        errors += bool(err)
+        ok.append(good)
+        counts.append(n_sol)
         if spent > budget_s:
             break
     note = f"time budget {budget_s:g} s reached after {len(times)} solves" if len(times) < len(trials) else ""
-    several = type(solver).family == "analytic"
-    return Line(robot, name, kind, np.array(times), np.array(ok, bool), np.full(len(times), math.nan), errors,
-                note, np.array(counts) if several else None)
+    several = solver.family == "analytic"
+    return Line(robot.name, name, kind, np.array(times), np.array(ok, bool), np.full(len(times), math.nan), errors,
+                note, np.array(counts) if several else None, family=solver.family)
 
 
 def thread_counts() -> list[int]:
@@ -268,18 +317,23 @@ def time_batch(solver, kin, checker: Checker, trials, opts) -> dict:
     Returns {"n", "calls", "success", "successes", "agree", "stack_us", "iters_mean", "threads": {t:
     {"seconds": [s per call], "rate": median targets/s, "vs_1": rate / rate on 1 thread}}}.
     """
+    from .protocol import starts
+
     calls = int(opts["batch_calls"])
     targets = [t.targets[0] for t in trials]
     t0 = time.perf_counter_ns()
     P, R = stack_targets(targets)
     stack_s = (time.perf_counter_ns() - t0) * 1e-9
     Q0 = np.array([t.q0 for t in trials])
-    args = (opts["tol_pos"], opts["tol_rot"], opts["max_iters"])
-    seed = trials[0].seed
+    S, cap = opts["searches"], opts["max_iters"]
+    solver = solver.for_searches(S, cap)
+    ST = np.array([starts(kin.robot, t.q0, t.seed, 0, S) for t in trials])
+    args = (opts["tol_pos"], opts["tol_rot"], S * cap)
+    seeds = [t.seed for t in trials]
     counts = thread_counts()
 
     def once(_deadline):
-        return solver.solve_batch(kin, (P, R), Q0, *args, seed=seed)
+        return solver.solve_batch(kin, (P, R), Q0, *args, seed=seeds, starts=ST)
 
     first = once(None)  # warm-up, dropped
     seconds: dict[int, list[float]] = {t: [] for t in counts}
@@ -318,12 +372,19 @@ def _fmt_us(s: float) -> str:
     return "-" if not math.isfinite(s) else f"{s * 1e6:.1f}"
 
 
+def both_solved(ref: Line, line: Line) -> tuple[np.ndarray, np.ndarray]:
+    """The times of ``ref`` and ``line`` on the targets both solved, among the first trials both ran."""
+    m = min(ref.n, line.n)
+    both = ref.ok[:m] & line.ok[:m]
+    return ref.times[:m][both], line.times[:m][both]
+
+
 def speedup(ref: Line | None, line: Line) -> float:
-    """ref's median / line's median on the targets both solved (their first min(n) trials); nan without ref."""
+    """ref's median / line's median on the targets both solved; nan without ref or such a target."""
     if ref is None or not ref.n or not line.n or line.kind in ("peer", "direct"):
         return math.nan
-    m = min(ref.n, line.n)
-    return ref.first(m).median / line.first(m).median
+    a, b = both_solved(ref, line)
+    return float(np.median(a) / np.median(b)) if a.size else math.nan
 
 
 def _fmt_ratio(x: float) -> str:
@@ -366,14 +427,14 @@ def csv_rows(results: dict) -> list[list]:
             lo, hi = line.ci
             sols = float(line.solutions.mean()) if line.solutions is not None and line.n else None
             ratios = [speedup(ref, line) for ref in refs]
-            rows.append([rname, line.solver, line.kind, line.n, line.successes, line.success, lo, hi, line.median,
+            rows.append([rname, line.solver, line.family, line.kind, line.n, line.successes, line.success, lo, hi, line.median,
                          line.p95, line.p99, line.rate, line.iters_median, sols, line.errors,
                          *[x if math.isfinite(x) else None for x in ratios], None, None, None, line.note])
         b = r["batch"]
         if b is not None:
             lo, hi = wilson(b["successes"], b["n"])
             for t, v in b["threads"].items():
-                rows.append([rname, f"{FAST} batch", "batch", b["n"], b["successes"], b["success"], lo, hi,
+                rows.append([rname, f"{FAST} batch", "numerical", "batch", b["n"], b["successes"], b["success"], lo, hi,
                              None, None, None, v["rate"], None, None, 0, None, None, t, b["calls"], v["vs_1"],
                              f"median of {b['calls']} solve_batch calls"])
     return rows
@@ -413,16 +474,17 @@ def goals(results: dict, opts: dict) -> list[tuple[str, str, str]]:
             out.append((rname, f"{FAST}: not measured", "not checked"))
             continue
         x = speedup(ref, f)
-        what = f"{FAST} median <= 1/{GOAL_SPEEDUP:g} of rtb-lm direct's"
+        what = (f"{FAST} ({f.family}) median <= 1/{GOAL_SPEEDUP:g} of rtb-lm direct's (peer, numerical), same "
+                f"starts and per-search cap, on the targets both solved")
         if not math.isfinite(x):
             out.append((rname, f"{what}: rtb-lm direct not measured", "not checked"))
         else:
-            m = min(ref.n, f.n)
-            out.append((rname, f"{what}: {_fmt_us(f.first(m).median)} vs {_fmt_us(ref.first(m).median)} us, "
-                        f"{x:.1f}x on {m} targets{_short_n(ref)}", "met" if x >= GOAL_SPEEDUP else "not met"))
+            a, b = both_solved(ref, f)
+            out.append((rname, f"{what}: {_fmt_us(float(np.median(b)))} vs {_fmt_us(float(np.median(a)))} us, "
+                        f"{x:.1f}x on {a.size} targets{_short_n(ref)}", "met" if x >= GOAL_SPEEDUP else "not met"))
         lo, hi = f.ci
-        what = (f"{FAST} success >= {100 * GOAL_SUCCESS:g}% at {STRICT[0]:g} m / {STRICT[1]:g} rad inside the "
-                f"limits: {100 * f.success:.2f}% [{100 * lo:.2f}, {100 * hi:.2f}] of {f.n}{_short_n(f)}")
+        what = (f"{FAST} ({f.family}) success >= {100 * GOAL_SUCCESS:g}% at {STRICT[0]:g} m / {STRICT[1]:g} rad "
+                f"inside the limits: {100 * f.success:.2f}% [{100 * lo:.2f}, {100 * hi:.2f}] of {f.n}{_short_n(f)}")
         if not strict:
             out.append((rname, what.replace(f" of {f.n}", f" of {f.n} at {opts['tol_pos']:g} m / "
                                              f"{opts['tol_rot']:g} rad, looser than the goal's"), "not checked"))
@@ -432,8 +494,8 @@ def goals(results: dict, opts: dict) -> list[tuple[str, str, str]]:
         if sols is not None and sols.n and rname in GOAL_ANALYTIC_ARMS:
             beside = [f"{label} {_fmt_us(line.median)} us" for label, line in
                       (("solve", an), ("kernel", lines.get(f"{ANALYTIC} kernel"))) if line is not None and line.n]
-            out.append((rname, f"{ANALYTIC}.solutions median <= {GOAL_ANALYTIC_S * 1e6:g} us, every solution in one "
-                        f"call: {_fmt_us(sols.median)} us ({', '.join(beside)}){_short_n(sols)}",
+            out.append((rname, f"{ANALYTIC}.solutions (analytic) median <= {GOAL_ANALYTIC_S * 1e6:g} us, every "
+                        f"solution in one call: {_fmt_us(sols.median)} us ({', '.join(beside)}){_short_n(sols)}",
                         "met" if sols.median <= GOAL_ANALYTIC_S else "not met"))
     return out
 
@@ -475,14 +537,15 @@ def run(robot_names, solver_names=None, out=None, **kw) -> dict:
       f"{info['seconds']:.2f} s ({info['cache_hits']} cache hits, {info['cache_misses']} misses; cache in "
       f"{info['cache_dir']}); batch threads {', '.join(map(str, thread_counts()))}")
     p(f"targets: suite reachable, random starts, seed {opts['seed']}; success = MuJoCo FK within "
-      f"{opts['tol_pos']:g} m and {opts['tol_rot']:g} rad, inside the limits; max_iters {opts['max_iters']}, "
-      f"timeout {opts['timeout']:g} s per solve; n {opts['n']}, peers {opts['peer_n']} "
+      f"{opts['tol_pos']:g} m and {opts['tol_rot']:g} rad, inside the limits; every line up to {opts['searches']} "
+      f"searches a target from the same seeded starts, at most {opts['max_iters']} iterations each, until one "
+      f"succeeds; timeout {opts['timeout']:g} s per call; n {opts['n']}, peers {opts['peer_n']} "
       f"(their direct calls {opts['n']} for {', '.join(REF_PEERS)}), {opts['peer_budget']:g} s budget per peer line")
     if missing:
         p(f"peers not installed: {', '.join(missing)}")
     results = {"warmup": info, "opts": opts, "robots": {}}
     def header(w):
-        return (f"{'robot':<8} {'solver':<{w}} {'n':>6} {'success':>8} {'95% CI':>16} {'solves/s':>9} "
+        return (f"{'robot':<8} {'solver':<{w}} {'family':<12} {'n':>6} {'success':>8} {'95% CI':>16} {'solves/s':>9} "
                 f"{'median us':>9} {'p95 us':>8} {'p99 us':>8} {'iters':>5} {'vs rtb-lm direct':>16} "
                 f"{'vs pybullet direct':>18}  note")
 
@@ -519,7 +582,9 @@ def run(robot_names, solver_names=None, out=None, **kw) -> dict:
                 note.append(f"{line.solutions.mean():.2f} solutions a target")
             if line.errors:
                 note.append(f"{line.errors} errors")
-            p(f"{rname:<8} {sname:<{w}} {line.n:>6} {100 * line.success:>7.2f}% {_pct_ci(line):>16} "
+            if line.family == "hybrid" and (r0 or r1):
+                note.append("a hybrid: its ratios compare a closed form's start with numerical peers")
+            p(f"{rname:<8} {sname:<{w}} {line.family:<12} {line.n:>6} {100 * line.success:>7.2f}% {_pct_ci(line):>16} "
               f"{line.rate:>9.0f} {_fmt_us(line.median):>9} {_fmt_us(line.p95):>8} {_fmt_us(line.p99):>8} "
               f"{'-' if not math.isfinite(line.iters_median) else f'{line.iters_median:.0f}':>5} "
               f"{r0:>16} {r1:>18}  {'; '.join(note)}")
@@ -528,13 +593,13 @@ def run(robot_names, solver_names=None, out=None, **kw) -> dict:
             btrials = suites.make("reachable", robot, opts["batch_n"], seed=opts["seed"])
             batch = time_batch(solvers.make(FAST), kin, checker, btrials, opts)
             lo, hi = wilson(batch["successes"], batch["n"])
-            p(f"{rname:<8} {FAST + ' batch':<{w}} {batch['n']:>6} {100 * batch['success']:>7.2f}% "
+            p(f"{rname:<8} {FAST + ' batch':<{w}} {'numerical':<12} {batch['n']:>6} {100 * batch['success']:>7.2f}% "
               f"{f'[{100 * lo:.2f}, {100 * hi:.2f}]':>16}  solve_batch on (P, R) arrays, {batch['iters_mean']:.1f} "
               f"iterations mean; solver verdict = re-check on {100 * batch['agree']:.2f}%; Pose list -> arrays "
               f"{batch['stack_us']:.2f} us/target apart")
             for t, v in batch["threads"].items():
                 s = np.array(v["seconds"])
-                p(f"{rname:<8} {'  threads %d' % t:<{w}} {batch['n']:>6} {'':>8} {'':>16} {v['rate']:>9.0f}  "
+                p(f"{rname:<8} {'  threads %d' % t:<{w}} {'':<12} {batch['n']:>6} {'':>8} {'':>16} {v['rate']:>9.0f}  "
                   f"targets/s, median of {batch['calls']} calls "
                   f"({batch['n'] / s.max():.0f}-{batch['n'] / s.min():.0f}); "
                   f"{v['vs_1']:.2f}x of 1 thread")

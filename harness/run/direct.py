@@ -165,22 +165,24 @@ def direct_pink(adapter, kin, target, q0, seed, max_iters, tol_pos=1e-4, tol_rot
     return call, lambda out: out[m.qsel]
 
 
-def direct_lmfast(adapter, kin, target, q0, seed, max_iters, tol_pos=1e-4, tol_rot=1e-3):
-    """lm-fast's compiled kernels on preallocated arrays (what its ``solve`` wraps): the closed form's
-    nearest solution as the start where the solver uses it, then ``solve_single``."""
-    from solvers.fast import _seed63, packed_for
+def direct_lmfast(adapter, kin, target, q0, seed, max_iters, tol_pos=1e-4, tol_rot=1e-3, starts=None):
+    """lm-fast's (or analytic+lm's) compiled kernels on preallocated arrays (what its ``solve`` wraps): the
+    closed form's nearest solution as the start where the solver uses it, then ``solve_single`` (with the
+    caller's start sequence, when given)."""
+    from solvers.fast import _seed63, _starts, packed_for
 
     pk = packed_for(kin)
     K, AK = adapter._K, adapter._AK if pk.kind >= 0 else None
     cfg = adapter._cfg(tol_pos, tol_rot, max_iters)
     start = np.array(q0, dtype=float)
+    S = _starts(starts, pk.dof)
     q, info, hist = np.empty(pk.dof), np.empty(K.NINFO), np.empty((0, 3))
     s = _seed63(seed)
     pt, Rt = target.p, target.R
 
     def call(deadline_ns=None):
         qs = q if AK is not None and AK.nearest(pk.G, pt, Rt, start, pk.kind, q) > 0 else start
-        K.solve_single(pk.MF, pk.MI, pt, Rt, start, qs, cfg, s, 0.0, q, info, hist)
+        K.solve_single(pk.MF, pk.MI, pt, Rt, start, qs, S, cfg, s, 0.0, q, info, hist)
         return q
 
     return call, lambda out: out.copy()
@@ -209,7 +211,7 @@ def direct_analytic(adapter, kin, target, q0, seed, max_iters, tol_pos=1e-4, tol
 
 
 DIRECT = {"pybullet": direct_pybullet, "rtb-lm": direct_rtb, "ikpy": direct_ikpy, "mink": direct_mink,
-          "pink": direct_pink, "lm-fast": direct_lmfast, "analytic": direct_analytic}
+          "pink": direct_pink, "lm-fast": direct_lmfast, "analytic+lm": direct_lmfast, "analytic": direct_analytic}
 """The direct call of each solver that has one, by registered name."""
 
 

@@ -4,10 +4,11 @@ Usage (from the repository root)::
 
     python tests/benchmarks/peers_table.py RUN_DIR [RUN_DIR ...]
 
-Per robot x solver of each run (every suite of it): n, success inside the limits with its 95 %
-Wilson interval, the pose-only rate, the median searches, and the median, p95 and p99 time per
-solve (a trial's time is the solver's calls over its searches). Rows sorted by robot, then
-success. The header line names the run's protocol, tolerances, seed and n, from run.json.
+Per robot x solver of each run (every suite of it): its family, n, success inside the limits with its
+95 % Wilson interval, the pose-only rate, the median searches, the median, p95 and p99 time of the
+successful solves and the median time of the failed ones (a trial's time is the solver's calls over
+its searches). Rows sorted by robot, then success. The header line names the run's protocol, its
+per-search cap, tolerances, seed and n, from run.json.
 """
 
 from __future__ import annotations
@@ -42,21 +43,30 @@ def table(run_dir: str) -> str:
         how += f" ({prot.get('searches')} per target)"
     elif how == "time":
         how += f" ({prot.get('budget_ms')} ms per target)"
-    lines = [f"protocol {how}; tolerances {args['tol_pos']:g} m, {args['tol_rot']:g} rad; seed {args['seed']}; "
-             f"start {args['start']}; n {args['n']} per arm; suites {', '.join(args['suites'])}", "",
-             "| arm | solver | n | success (95% CI) | pose only | searches | median ms | p95 ms | p99 ms |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    cap = prot.get("max_iters_per_search", args.get("max_iters"))
+    lines = [f"protocol {how}, at most {cap} iterations a search, every solver from the same seeded starts; "
+             f"tolerances {args['tol_pos']:g} m, {args['tol_rot']:g} rad; seed {args['seed']}; start {args['start']}; "
+             f"n {args['n']} per arm; suites {', '.join(args['suites'])}", "",
+             "| arm | solver | family | n | success (95% CI) | pose only | searches | median ms | p95 ms | p99 ms "
+             "| failed: median ms |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    families = {label: rec.get("family", "") for label, rec in meta.get("solvers", {}).items()}
     rows = []
     for (robot, solver), rs in groups.items():
         n = len(rs)
         k = sum(r["success"] == "1" for r in rs)
         lo, hi = wilson(k, n)
         pose = sum(r["pose_ok"] == "1" for r in rs) / n
-        t = np.array([float(r["time_s"]) for r in rs if r["time_s"] != ""])
+        t = np.array([float(r["time_s"]) for r in rs if r["time_s"] != "" and r["success"] == "1"])
+        tf = np.array([float(r["time_s"]) for r in rs if r["time_s"] != "" and r["success"] != "1"])
         s = np.array([float(r["searches"]) for r in rs if r["searches"] != ""])
-        rows.append((robot, -k / n, solver, f"| {robot} | {solver} | {n} | {100 * k / n:.2f}% ({100 * lo:.2f}-{100 * hi:.2f}) "
-                     f"| {100 * pose:.1f}% | {np.median(s):.0f} | {_ms(np.median(t))} | {_ms(np.percentile(t, 95))} "
-                     f"| {_ms(np.percentile(t, 99))} |"))
+
+        def ms(a, q):
+            return _ms(np.percentile(a, q)) if a.size else "-"
+
+        rows.append((robot, -k / n, solver, f"| {robot} | {solver} | {families.get(solver, '')} | {n} | "
+                     f"{100 * k / n:.2f}% ({100 * lo:.2f}-{100 * hi:.2f}) | {100 * pose:.1f}% | {np.median(s):.0f} "
+                     f"| {ms(t, 50)} | {ms(t, 95)} | {ms(t, 99)} | {ms(tf, 50)} |"))
     lines += [r[-1] for r in sorted(rows)]
     return "\n".join(lines)
 
