@@ -187,7 +187,8 @@ def test_readme_pip_installs_are_what_ci_installs_and_runs():
 def small_run(tmp_path_factory) -> Path:
     """A small run with frames (for the figures), standing in for the README's results/runs/<stamp>."""
     out = tmp_path_factory.mktemp("readme") / "run"
-    run("ikbench run --robots panda --solvers dls --suites reachable,trajectory --n 3 --no-progress", "--out", str(out))
+    run("ikbench run --robots panda --solvers dls,lm-fast,pybullet --suites reachable,trajectory --n 3 --no-progress",
+        "--out", str(out))
     return out
 
 
@@ -203,7 +204,17 @@ def check_quick(p, out):
 
 
 def check_report(p, out):
-    assert p.stdout.splitlines()[1].split()[:5] == ["robot", "solver", "suite", "n", "success"]
+    assert p.stdout.splitlines()[1].split()[:6] == ["robot", "solver", "family", "suite", "n", "success"]
+
+
+def check_paired(p, out):
+    check_report(p, out)
+    assert "paired: lm-fast against pybullet on the same targets and starts" in p.stdout
+    assert "McNemar p" in p.stdout
+
+
+def check_verify(p, out):
+    assert "every verdict agrees with its answer" in p.stdout
 
 
 def check_plot(p, out):
@@ -248,7 +259,7 @@ def check_bench(p, out):
     for label in ("lm-fast", "lm-fast kernel", "analytic", "analytic kernel"):
         assert any(line.startswith("ur5e") and line[9:29].strip() == label for line in text.splitlines()), label
     assert "ur5e       threads 1" in text and "goals (" in p.stdout
-    assert out.with_suffix(".csv").read_text().startswith("robot,line,kind,n,")
+    assert out.with_suffix(".csv").read_text().startswith("robot,line,family,kind,n,")
 
 
 def check_sim(p, out):
@@ -270,6 +281,8 @@ COVERED = {
     "ikbench run --quick": (("--robots", "planar2", "--solvers", "dls", "--no-progress", "--out", "{out}"),
                             check_quick, False),
     f"ikbench report {STAMP}": ((), check_report, False),
+    f"ikbench report {STAMP} --paired lm-fast,pybullet": ((), check_paired, False),
+    f"ikbench verify {STAMP}": ((), check_verify, False),
     f"ikbench plot {STAMP}": ((), check_plot, True),
     f"ikbench report {STAMP} --html": ((), check_html, True),
     "ikbench run --robots ur5e,arm.urdf:tool0 --solvers dls,lm-fast --suites reachable,near-singular --n 50":
@@ -283,7 +296,7 @@ COVERED = {
          check_variants, False),
     # The goal figures' bench on one arm and a few targets (the peers skipped where not installed)
     "ikbench bench --solvers lm-fast,analytic,rtb-lm,pybullet --csv bench.csv":
-        (("--robots", "ur5e", "--n", "10", "--peer-n", "3", "--batch-n", "10", "--max-iters", "500",
+        (("--robots", "ur5e", "--n", "10", "--peer-n", "3", "--batch-n", "10", "--searches", "3",
           "--csv", "{out}.csv"), check_bench, False),
     # The sim suites: on one robot and solver, one episode each
     "ikbench run --suites sim-reach,sim-path,sim-singular":
