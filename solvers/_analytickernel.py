@@ -74,6 +74,12 @@ times the link lengths are solved on the boundary."""
 DEGEN_TOL = 1e-12
 """A subproblem whose vector lies on its rotation axis to DEGEN_TOL (relative) is degenerate: the
 angle is free (a continuum of solutions), and the start's value of that joint is taken."""
+WRIST_FREE_TOL = 1e-24
+"""The UR wrist is singular (q6 free, kept at the start's value) where the parts of its two unit
+vectors perpendicular to h6 have a product of at most WRIST_FREE_TOL, both of about |sin q5|: for
+|q5| up to about 1e-12 rad, where any q6 moves the pose by at most |q5| pi. Above it q6 comes from
+their directions, whose rounding of about 1e-16 turns it by 1e-16 / |q5|, which moves the pose by
+about 1e-16 (the wrist solves q5 to rounding, :func:`_sp4_of`)."""
 LIMIT_TOL = 1e-12
 """A solution up to LIMIT_TOL [rad] outside a joint limit is clipped onto it."""
 DUP_TOL = 1e-9
@@ -222,6 +228,17 @@ def _sp1(p, q, k):
 
 
 @jit
+def _sp1_perp(p, q, k):
+    """:func:`_sp1` from the parts of p and q perpendicular to k, projected first: the same (theta, m2),
+    accurate where p and q lie near k (``_sp1``'s p . q - (k . p)(k . q) then cancels to its rounding)."""
+    pp = _sub(p, _scale(k, _dot(k, p)))
+    qq = _sub(q, _scale(k, _dot(k, q)))
+    s = _dot(k, _cross(pp, qq))
+    c = _dot(pp, qq)
+    return math.atan2(s, c), s * s + c * c
+
+
+@jit
 def _sp4(h, p, k, d):
     """(count, theta_a, theta_b) with h . rot(k, theta) p = d; count 0 (none), 2 (a double root
     gives two equal angles) or -1 (every theta: h or p on the axis, and d met)."""
@@ -247,6 +264,42 @@ def _sp4(h, p, k, d):
         x = -1.0
     phi = math.atan2(B, A)
     dl = math.acos(x)
+    return 2, phi + dl, phi - dl
+
+
+@jit
+def _sp4_of(h, p, k, u):
+    """:func:`_sp4` for d = h . u, where u is rot(h, phi) rot(k, theta) p for some unknown phi: the
+    same (count, theta_a, theta_b), with the half-width of the root pair taken from |h x u| instead of
+    from acos(e / rho).
+
+    With h_k = k . h, p_k = k . p, c0 = h_k p_k and e = d - c0, the half-width is atan2(s, e), s^2 =
+    rho^2 - e^2 = |h x u|^2 - (|h|^2 p_k^2 + h_k^2 |p|^2 - 2 c0^2 - 2 e c0) (turning u about h keeps
+    |h x u|). Near a double root acos(e / rho) loses half the digits (an error of 1e-16 in e / rho
+    moves it by 1.5e-8 rad); the cross product keeps them all where h and p are perpendicular to k,
+    as the UR wrist's are, and is no worse than acos elsewhere."""
+    kp = _dot(k, p)
+    kh = _dot(k, h)
+    c0 = kp * kh
+    A = _dot(h, p) - c0
+    B = _dot(h, _cross(k, p))
+    e = _dot(h, u) - c0
+    rho2 = A * A + B * B
+    nh2 = _dot(h, h)
+    np2 = _dot(p, p)
+    scale = math.sqrt(nh2 * np2)
+    if rho2 <= (DEGEN_TOL * scale) ** 2:
+        if abs(e) <= REACH_TOL * scale:
+            return -1, 0.0, 0.0
+        return 0, 0.0, 0.0
+    x = _cross(h, u)
+    s2 = _dot(x, x) - (nh2 * kp * kp + kh * kh * np2 - 2.0 * c0 * c0 - 2.0 * e * c0)
+    if s2 < 0.0:
+        if s2 < -2.0 * REACH_TOL * rho2:
+            return 0, 0.0, 0.0
+        s2 = 0.0
+    phi = math.atan2(B, A)
+    dl = math.atan2(math.sqrt(s2), e)
     return 2, phi + dl, phi - dl
 
 
@@ -465,7 +518,8 @@ def ur_raw(G, pt, Rt, q0, raw, start):
 
     With w the point o6 moved by the target minus o1, all in world coordinates:
     h2 . R01^T w = h2 . (o5 - o1) (joints 2-4 keep h2) gives q1 (subproblem 4);
-    h2 . R01^T R06 h6 = h2 . rot(h5, q5) h6 gives q5 (subproblem 4);
+    h2 . R01^T R06 h6 = h2 . rot(h5, q5) h6 gives q5 (subproblem 4, its root pair from |h2 x R01^T R06 h6|:
+    :func:`_sp4_of`);
     rot(h6, q6) R06^T R01 h2 = rot(h5, -q5) h2 gives q6 (subproblem 1);
     R14 = rot(h2, q2 + q3 + q4) follows, then q3 from the distance of the elbow triangle
     (subproblem 3), q2 (subproblem 1) and q4 from the sum.
@@ -505,15 +559,15 @@ def ur_raw(G, pt, Rt, q0, raw, start):
     for i1 in range(n1):
         q1 = t1a if i1 == 0 else t1b
         wl = _rot(h1, -q1, w)
-        n5, t5a, t5b = _sp4(h2, h6, h5, _dot(h2, _rot(h1, -q1, z6)))
+        n5, t5a, t5b = _sp4_of(h2, h6, h5, _rot(h1, -q1, z6))
         if n5 == -1:
             n5, t5a, flags = 1, q0[4], flags | F_FREE
         a6 = _mtv(R06, _rot(h1, q1, h2))
         for i5 in range(n5):
             q5 = t5a if i5 == 0 else t5b
             b6 = _rot(h5, -q5, h2)
-            q6, mag2 = _sp1(a6, b6, h6)
-            free6 = mag2 <= DEGEN_TOL * DEGEN_TOL
+            q6, mag2 = _sp1_perp(a6, b6, h6)  # a6, b6 lie near h6 close to the wrist singularity
+            free6 = mag2 <= WRIST_FREE_TOL * WRIST_FREE_TOL
             if free6:
                 q6 = q0[5]
                 flags |= F_FREE

@@ -349,3 +349,137 @@ def test_solutions_call_returns_solves_solutions_as_one_array(robot):
     bad[1] = math.inf
     with pytest.raises(robots.InputError, match="q0 must be finite"):
         solvers.make("analytic").solutions(kin, far, bad)
+
+
+# --- the UR5e near its wrist singularity ---------------------------------------------------------
+
+WRIST_Q5 = 1e-7  # [rad] |q5| (or |q5 - pi|): joints 4 and 6 nearly parallel
+WRIST_POSE_TOL = 1e-9  # [m], [rad]: IK-Geo's accuracy there
+
+
+def _near_wrist(rng, n):
+    """n UR5e configurations with |q5| = WRIST_Q5 or |q5 -+ pi| = WRIST_Q5, both signs, and the elbow
+    away from its own singularity (|sin q3| > 0.1, where the true q is matched to 1e-6)."""
+    kin = _kin("ur5e")
+    out = []
+    while len(out) < n:
+        q = kin.robot.random_q(rng)
+        if abs(math.sin(q[2])) <= 0.1:
+            continue
+        k = len(out)
+        q[4] = (WRIST_Q5 if k % 2 else -WRIST_Q5) + (math.pi if k % 4 >= 2 else 0.0)
+        out.append(q)
+    return out
+
+
+def _wrist_cases(backend: str, n: int = 100) -> list:
+    """Every solution of the near-wrist targets (from a random start) as hex floats, with the target's
+    configuration: what the compiled, interpreted and cached kernels must agree on."""
+    kin = _kin("ur5e")
+    rng = np.random.default_rng(57)
+    solver = solvers.make("analytic", backend=backend)
+    rows = []
+    for q in _near_wrist(rng, n):
+        S = solver.solutions(kin, Pose(*kin.fk(q)), kin.robot.random_q(rng))
+        rows.append({"q": [float(x).hex() for x in q], "solutions": [[float(x).hex() for x in s] for s in S]})
+    return rows
+
+
+@pytest.mark.parametrize("backend", ["auto", "python"])
+def test_ur5e_near_the_wrist_singularity_every_solution_is_exact(backend):
+    """|q5| = 1e-7 (and 1e-7 from pi): every solution reaches the target to 1e-9 m and rad by MuJoCo FK
+    (the accuracy of IK-Geo there), the true q is among them to 1e-6 rad, and none is flagged singular.
+    q5 comes from the cross product |h2 x R01^T R06 h6| and q6 from the parts perpendicular to h6, so
+    the closed form keeps full precision down to |q5| of about 1e-12; before, q5^4 below 1e-24 (|q5|
+    below about 1e-6) counted as exactly singular and q6 kept its start value, missing the pose by up to
+    2e-6."""
+    kin = _kin("ur5e")
+    worst = 0.0
+    for case in _wrist_cases(backend):
+        q = np.array([float.fromhex(x) for x in case["q"]])
+        target = Pose(*kin.fk(q))
+        S = np.array([[float.fromhex(x) for x in s] for s in case["solutions"]])
+        assert len(S) >= 2, case
+        for s in S:
+            worst = max(worst, *_fk_errors(kin, target, s))
+        assert _joint_gap(kin, S, q).max(axis=1).min() <= 1e-6, (q, S)
+    assert worst <= WRIST_POSE_TOL, worst
+    res = solvers.make("analytic", backend=backend).solve(kin, target, kin.home)
+    assert res.status == "converged" and "singular" not in res.message, res.message
+
+
+def test_ur5e_exactly_at_the_wrist_singularity_keeps_the_start_q6():
+    """q5 = 0 exactly: q4 and q6 trade along a continuum; the solutions reach the target to 1e-9 and the
+    message says a free joint kept its start value."""
+    kin = _kin("ur5e")
+    rng = np.random.default_rng(58)
+    for _ in range(20):
+        q = kin.robot.random_q(rng)
+        q[4] = 0.0
+        target = Pose(*kin.fk(q))
+        res = solvers.make("analytic").solve(kin, target, kin.robot.random_q(rng))
+        assert res.status == "converged" and "a free joint kept its start value" in res.message, res.message
+        for s in res.solutions:
+            assert max(_fk_errors(kin, target, s)) <= WRIST_POSE_TOL
+
+
+def test_ur5e_near_the_wrist_agrees_with_ik_geo():
+    """IK-Geo's exact (not least-squares) solutions of the near-wrist targets are the closed form's, both
+    ways, to 1e-6 rad (modulo 2 pi on the full-turn joints)."""
+    try:
+        import ik_geo  # noqa: F401
+    except ImportError:
+        pytest.skip("ik-geo not installed (pip install 'ikbench[peers]')")
+    kin = _kin("ur5e")
+    peer = solvers.make("ik-geo")
+    rng = np.random.default_rng(59)
+    compared = 0
+    for q in _near_wrist(rng, 60):
+        target = Pose(*kin.fk(q))
+        q0 = kin.robot.random_q(rng)
+        mine = solvers.make("analytic").solutions(kin, target, q0)
+        theirs = peer.solve(kin, target, q0).solutions
+        for a, b in ((mine, theirs), (theirs, mine)):
+            for s in a:
+                assert _joint_gap(kin, b, s).max(axis=1).min() <= 1e-6, (q, s)
+        compared += len(mine)
+    assert compared >= 200
+
+
+_CACHE_SCRIPT = r"""
+import json, sys
+sys.path.insert(0, 'tests')
+import test_analytic_arms as t
+from solvers import _analytickernel as K
+rows = t._wrist_cases('auto', 40)
+hits = sum(f.stats.cache_hits.get(s, 0) for f in (K.solutions,) for s in f.signatures)
+misses = sum(f.stats.cache_misses.get(s, 0) for f in (K.solutions,) for s in f.signatures)
+print(json.dumps({"compiled": not K.PURE, "hits": hits, "misses": misses, "rows": rows}))
+"""
+
+
+def _cache_run(cache_dir) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_CACHE_DIR=str(cache_dir))
+    p = subprocess.run([sys.executable, "-c", _CACHE_SCRIPT], cwd=ROOT, env=env, capture_output=True, text=True,
+                       timeout=900)
+    assert p.returncode == 0, p.stderr
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_wrist_kernel_compiled_cold_and_loaded_from_cache_agree(tmp_path):
+    """The closed-form kernel compiled cold (an empty NUMBA_CACHE_DIR: misses, no hits) and loaded from
+    that cache by a second process give the near-wrist solutions bit for bit, and the interpreted kernel
+    the same to 1e-12."""
+    if not solvers.analytic_common.compiled():
+        pytest.skip("numba not available: the kernels run interpreted")
+    cold = _cache_run(tmp_path)
+    warm = _cache_run(tmp_path)
+    assert cold["compiled"] and cold["misses"] > 0 and cold["hits"] == 0
+    assert warm["hits"] > 0 and warm["misses"] == 0
+    assert cold["rows"] == warm["rows"]
+    interp = _wrist_cases("python", 40)
+    for a, b in zip(cold["rows"], interp):
+        A = np.array([[float.fromhex(x) for x in s] for s in a["solutions"]])
+        B = np.array([[float.fromhex(x) for x in s] for s in b["solutions"]])
+        assert A.shape == B.shape and np.abs(A - B).max() <= 1e-12
