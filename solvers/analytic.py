@@ -233,6 +233,17 @@ class Analytic(Solver):
             return arm is not None, why
         return planar2_supported(kin)
 
+    def solution_family(self, kin):
+        """("pose",) on the UR5e, ("joint", 6) on the Panda (solutions at q7), ("arm_angle",) on the iiwa,
+        ("sampled",) for a sweep; None on the planar arm, whose solve returns one answer (see
+        :meth:`solvers.base.Solver.solution_family`)."""
+        name = kin.robot.name
+        if name == "panda":
+            return ("sampled",) if self.q7_samples else ("joint", 6)
+        if name == "iiwa7":
+            return ("sampled",) if self.psi_samples else ("arm_angle",)
+        return ("pose",) if name in ARMS else None  # the planar arm's solve returns one answer
+
     def solutions(self, kin, target, q0=None) -> np.ndarray:
         """Every closed-form solution of ``target``, (k, dof) [rad], in one call: what a user who wants
         the whole solution set calls (:meth:`solve` wraps the same kernel in an IKResult with statuses

@@ -276,6 +276,14 @@ class Solver:
 
         return call, _same
 
+    def solution_family(self, kin) -> tuple | None:
+        """For a solver that returns several solutions (``result.solutions``), what they have in common, so
+        that the harness can compare them with the closed form of ``kin``'s robot: ``("pose",)``, every
+        solution of the pose; ``("joint", j)``, those with joint j (0-based) at its value in ``result.q``;
+        ``("arm_angle",)``, the iiwa's at the arm angle of ``result.q``; ``("sampled",)``, a family sampled
+        over its parameter (counted, not compared). None, the default: a solver that returns one answer."""
+        return None
+
     def with_searches(self, searches: int, max_iters: int):
         """For a method with its own restart mechanism: (a solver that makes at most ``searches``
         searches of at most ``max_iters`` iterations each, the iteration cap to pass it); None when

@@ -208,8 +208,112 @@ def direct_analytic(adapter, kin, target, q0, seed, max_iters, tol_pos=1e-4, tol
     return call, lambda m: out[:max(0, m)].copy()
 
 
+def direct_tracik(adapter, kin, target, q0, seed, max_iters, tol_pos=1e-4, tol_rot=1e-3):
+    """``pytracik.ik(solver, seed, x, y, z, qx, qy, qz, qw)`` on the adapter's TRAC_IK solver (its timeout,
+    epsilon and solve type), after C's ``srand(seed)``; TRAC-IK gives no configuration when it fails."""
+    import pytracik
+
+    from solvers.peers.rtb_ik import srand_seed
+
+    m = adapter.model_at(kin, adapter.epsilon_for(tol_pos, tol_rot))
+    start = np.clip(np.asarray(q0, dtype=float), kin.joint_limits[:, 0], kin.joint_limits[:, 1])
+    seed_q = np.ascontiguousarray(start[m.perm])
+    w, x, y, z = (float(v) for v in target.quat)
+    px, py, pz = (float(v) for v in target.p)
+    s, srand, solver = srand_seed(0 if seed is None else seed), m.srand, m.solver
+
+    def call(deadline_ns=None):
+        srand(s)
+        return pytracik.ik(solver, seed_q, px, py, pz, x, y, z, w)
+
+    def answer(out):
+        if out[0] < 0:
+            return start
+        q = np.empty(kin.dof)
+        q[m.perm] = out[1:]
+        q[m.continuous] = np.mod(q[m.continuous] + math.pi, 2 * math.pi) - math.pi
+        return q
+
+    return call, answer
+
+
+def _held(adapter, kin, q0):
+    plan, why = adapter.plan_for(kin)
+    if plan is None:
+        raise ValueError(why)
+    return adapter.model_at(kin, adapter.held_value(kin, plan, q0))
+
+
+def direct_eaik(adapter, kin, target, q0, seed, max_iters, tol_pos=1e-4, tol_rot=1e-3):
+    """``robot.calculate_IK(T)`` of EAIK on the 4x4 target, the robot built as the adapter builds it (the held
+    joint of a 7-joint arm at the start's value); its answer is every exact solution, (k, dof)."""
+    plan, rob = _held(adapter, kin, q0)
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = target.R, target.p
+
+    def answer(sol):
+        Q = np.empty((len(sol.Q), kin.dof))
+        Q[:, plan.order] = np.asarray(sol.Q, dtype=float).reshape(-1, kin.dof)
+        return Q[~np.asarray(sol.is_LS, dtype=bool)]
+
+    return (lambda deadline_ns=None: rob.calculate_IK(T)), answer
+
+
+def direct_ikgeo(adapter, kin, target, q0, seed, max_iters, tol_pos=1e-4, tol_rot=1e-3):
+    """``robot.get_ik(R, t)`` of IK-Geo on the target in its frame (R_06 transposed: the binding reads row-major
+    data as column-major), the robot as the adapter builds it; its answer is every exact solution, (k, dof)."""
+    _, m = _held(adapter, kin, q0)
+    Rt, t = m.frame(target.p, target.R)
+    get_ik = m.robot.get_ik
+
+    def answer(sols):
+        return np.array([m.to_q(theta, kin.dof) for theta, ls in sols if not ls]).reshape(-1, kin.dof)
+
+    return (lambda deadline_ns=None: get_ik(Rt, t)), answer
+
+
+def direct_frankik(adapter, kin, target, q0, seed, max_iters, tol_pos=1e-4, tol_rot=1e-3):
+    """``frankik.ik_full(T, q0, q7, False)`` on the flange pose (the Panda's ee) at the start's q7 (or the
+    adapter's q7); its answer is every solution it returns (the rows that are not NaN), (k, 7)."""
+    import frankik
+
+    plan, _ = adapter.plan_for(kin)
+    if plan is None:
+        raise ValueError(adapter.supports(kin)[1])
+    q7 = adapter.held_value(kin, plan, q0)
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = target.R, target.p
+    start = np.array(q0, dtype=float)
+    ik_full = frankik.ik_full
+
+    def answer(rows):
+        Q = np.asarray(rows, dtype=float).reshape(-1, 7)
+        return Q[np.all(np.isfinite(Q), axis=1)]
+
+    return (lambda deadline_ns=None: ik_full(T, start, q7, False)), answer
+
+
+def direct_pyroki(adapter, kin, target, q0, seed, max_iters, tol_pos=1e-4, tol_rot=1e-3):
+    """PyRoki's basic IK problem (pose cost and limit cost, jaxls LM, dense Cholesky) jitted, on the target
+    as wxyz_xyz and the start in PyRoki's joint order, its answer read back to numpy; compiled before
+    (``adapter.warm``), as its users compile once and solve many times."""
+    from solvers.peers.pyroki_ik import _wxyz_xyz
+
+    m = adapter.model_for(kin)
+    adapter.warm(kin, max_iters)
+    T = _wxyz_xyz([target.p], [target.R])[0]
+    start = m.to_pyroki(q0)
+    one, robot, link, hard = m.one, m.robot, m.link, adapter.limits == "constraint"
+
+    def call(deadline_ns=None):
+        return np.asarray(one(robot, link, T, start, max_iters=int(max_iters), hard=hard)[0])
+
+    return call, m.from_pyroki
+
+
 DIRECT = {"pybullet": direct_pybullet, "rtb-lm": direct_rtb, "ikpy": direct_ikpy, "mink": direct_mink,
-          "pink": direct_pink, "lm-fast": direct_lmfast, "analytic": direct_analytic}
+          "pink": direct_pink, "lm-fast": direct_lmfast, "analytic": direct_analytic, "trac-ik": direct_tracik,
+          "eaik": direct_eaik, "ik-geo": direct_ikgeo, "frankik": direct_frankik, "pyroki": direct_pyroki}
 """The direct call of each solver that has one, by registered name."""
 
 

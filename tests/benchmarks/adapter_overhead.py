@@ -22,7 +22,9 @@ Before timing, each trial's A and B answers are compared (q to the bit): "same" 
 where they agree, so that both sides are known to do the same work.
 
 ``lm-fast`` is measured the same way: A is ``FastLM``'s ``call`` (its ``solve``, the base class's
-default), B the compiled kernel ``solve_single`` on preallocated arrays.
+default), B the compiled kernel ``solve_single`` on preallocated arrays. For a peer that returns every
+solution (eaik, ik-geo, frankik) "same" compares the adapter's solution set with the direct call's,
+mapped into the limits and ordered as the adapter does.
 """
 
 from __future__ import annotations
@@ -71,7 +73,15 @@ def measure(peer: str, robot, trials, rounds: int, max_iters: int, boot: int, rn
                                        record=False)
         direct, answer = DIRECT[peer](adapter, kin, t.target, t.q0, t.seed, max_iters, TOL_POS, TOL_ROT)
         res = finish(call(None))  # both once untimed: first-call costs, and the check that they agree
-        same += bool(np.array_equal(res.q, answer(direct(None))))
+        got = answer(direct(None))
+        if res.solutions is not None and getattr(got, "ndim", 1) == 2:  # every solution: the same set
+            from solvers.peers._solutions import admit
+
+            lim = kin.joint_limits
+            got, mine = admit(got, np.asarray(t.q0, dtype=float), lim[:, 0], lim[:, 1]), res.solutions
+            same += bool(got.shape == mine.shape and np.array_equal(got, mine))
+        else:
+            same += bool(np.array_equal(res.q, got))
         pairs.append((call, direct))
     A = np.empty((rounds, len(trials)))
     B = np.empty((rounds, len(trials)))
