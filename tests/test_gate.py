@@ -156,7 +156,7 @@ def test_an_empty_measured_value_fails(tmp_path, capsys):
      "success_ci_low, success_ci_high, pose_ok_rate, iters_median, searches_median, time_median_s, time_p95_s, "
      "time_fail_median_s, time_norm_median, pos_err_median, pos_err_p95, pos_err_p99, pos_err_excess_median, "
      "rot_err_median, rot_err_p95, rot_err_p99, max_dq_norm_p95, max_dq_raw_p95, limit_violations, branches, "
-     "sim_time_s_median, sim_time_s_p95, steps_median, steps_p95, track_err_max_median, track_err_max_p95, "
+     "solutions_median, wrong_rate, missing_rate, sim_time_s_median, sim_time_s_p95, steps_median, steps_p95, track_err_max_median, track_err_max_p95, "
      "track_err_rms_median, track_err_rms_p95, qd_demand_peak_median, qd_demand_peak_p95, qd_peak_median, "
      "qd_peak_p95, vel_limit_hits_median, vel_limit_hits_p95, jerk_rms_median, jerk_rms_p95, flips_median, "
      "flips_p95, step_time_p50_s_median, step_time_p50_s_p95, step_time_p99_s_median, step_time_p99_s_p95, "

@@ -44,6 +44,7 @@ class Context:
         self.tick = no_tick  # called before every solve: a watchdog's hard time limit counts from it
         self._searcher = None
         self._envs = {}  # suite -> the reach environment of a sim suite, reused across its episodes
+        self._truth = None  # the closed-form solution sets, made on the first solver that returns several
         try:
             self.solver = solver.make()
         except Exception as e:
@@ -53,6 +54,14 @@ class Context:
         if self._searcher is None:
             self._searcher = Searcher(self.solver, self.kin, self.checker, cfg, lambda: self.tick())
         return self._searcher
+
+    def solution_truth(self):
+        """The robot's closed-form solution sets (:class:`~harness.task.solution_sets.SolutionTruth`), made once."""
+        if self._truth is None:
+            from ..task.solution_sets import SolutionTruth
+
+            self._truth = SolutionTruth(self.robot, self.checker.kin)
+        return self._truth
 
     def sim_env(self, suite: str, cfg: RunConfig):
         """The reach environment of sim suite ``suite`` in the run's mode and tolerances, made once."""
@@ -120,6 +129,17 @@ def _ground_truth(ctx: Context, trial, chk, success: bool) -> dict:
     return {"branch": b, "seed_gap": ctx.branches.nearest_gap(trial.target, chk.q, trial.q0, label=b)}
 
 
+def _solution_set(ctx: Context, trial, res, cfg: RunConfig) -> dict:
+    """solutions, wrong and missing of a solver that returns several solutions (else empty), measured after
+    the timed calls against the closed form (:mod:`harness.task.solution_sets`)."""
+    family = ctx.solver.solution_family(ctx.kin) if ctx.solver is not None else None
+    if family is None:
+        return {}
+    from ..task.solution_sets import solution_metrics
+
+    return solution_metrics(ctx.solution_truth(), ctx.checker, trial.target, res, family, cfg.tol_pos, cfg.tol_rot)
+
+
 def point_row(ctx: Context, combo: Combo, trial, found, cfg: RunConfig, floor_s: float) -> list:
     """The trials.csv row of a one-target trial's searches (``protocol.Searched``)."""
     if found.res is None:
@@ -137,7 +157,8 @@ def point_row(ctx: Context, combo: Combo, trial, found, cfg: RunConfig, floor_s:
                      pos_err_excess=_excess(ctx, combo, trial.target, chk.pos_err), max_dq_norm=max_dq,
                      max_dq_raw=found.max_dq_raw, min_manipulability=ctx.searcher(cfg).min_manipulability(found),
                      limit_violation=chk.limit_violation, error=_note(res, chk, success, pose_ok),
-                     **_ground_truth(ctx, trial, chk, success), **_times(found.elapsed, found.iterations, floor_s))
+                     **_ground_truth(ctx, trial, chk, success), **_solution_set(ctx, trial, res, cfg),
+                     **_times(found.elapsed, found.iterations, floor_s))
 
 
 def run_point_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: float):

@@ -10,7 +10,7 @@ KEY_COLUMNS = ("robot", "solver", "suite")
 TRIAL_COLUMNS = ("robot", "solver", "suite", "trial", "seed", "success", "pose_ok", "status", "iterations",
                  "searches", "pos_err", "rot_err", "pos_err_excess", "time_s", "time_per_iter_s", "time_norm",
                  "max_dq_norm", "max_dq_raw", "min_manipulability", "limit_violation", "branch", "seed_gap",
-                 "error")
+                 "solutions", "wrong", "missing", "error")
 # The sim suites' episode columns, after the others (empty for the point suites).
 SIM_COLUMNS = ("sim_time_s", "steps", "track_err_max", "track_err_rms", "qd_demand_peak", "qd_peak",
                "vel_limit_hits", "jerk_rms", "flips", "step_time_p50_s", "step_time_p99_s")
@@ -20,7 +20,8 @@ SUMMARY_COLUMNS = ("robot", "solver", "suite", "n", "success_rate", "success_ci_
                    "pose_ok_rate", "iters_median", "searches_median", "time_median_s", "time_p95_s",
                    "time_fail_median_s", "time_norm_median", "pos_err_median", "pos_err_p95", "pos_err_p99",
                    "pos_err_excess_median", "rot_err_median", "rot_err_p95", "rot_err_p99", "max_dq_norm_p95",
-                   "max_dq_raw_p95", "limit_violations", "branches") + SIM_SUMMARY_COLUMNS
+                   "max_dq_raw_p95", "limit_violations", "branches", "solutions_median", "wrong_rate",
+                   "missing_rate") + SIM_SUMMARY_COLUMNS
 HISTORY_COLUMNS = ("robot", "solver", "suite", "trial", "iter", "pos_err", "rot_err", "dq_norm")
 FRAME_COLUMNS = ("robot", "solver", "suite", "trial", "frame", "pos_err", "rot_err", "dq_norm", "manipulability",
                  "branch", "t_s", "qd_demand", "qd", "clipped", "step_time_s")  # the last five: sim suites only

@@ -198,7 +198,8 @@ class Summary:
         hold: values per column held in memory.
     """
 
-    MEDIAN = ("iterations", "searches", "time_s", "time_fail", "time_norm", "pos_err", "pos_err_excess", "rot_err")
+    MEDIAN = ("iterations", "searches", "time_s", "time_fail", "time_norm", "pos_err", "pos_err_excess", "rot_err",
+              "solutions")
     P95 = ("time_s", "pos_err", "rot_err", "max_dq_norm", "max_dq_raw")
     P99 = ("pos_err", "rot_err")
 
@@ -208,6 +209,8 @@ class Summary:
         self.key = None
         self.n = self.k = self.pose_ok = self.violations = 0
         self.branches: set[str] = set()  # at most the closed forms' 8 labels
+        self.wrong = [0, 0]  # trials with a solution set: with a wrong solution, in all
+        self.missing = [0, 0]  # trials with a solution set and a truth: missing a solution, in all
 
     def add(self, row: dict) -> None:
         """One trial's row (its trials.csv cells by column name, as strings)."""
@@ -226,6 +229,12 @@ class Summary:
             self.violations += 1
         if row.get("branch", "") != "":
             self.branches.add(row["branch"])
+        if row.get("wrong", "") != "":
+            self.wrong[0] += int(row["wrong"]) > 0
+            self.wrong[1] += 1
+        if row.get("missing", "") != "":
+            self.missing[0] += int(row["missing"]) > 0
+            self.missing[1] += 1
 
     def close(self) -> None:
         for col in self.cols.values():
@@ -255,6 +264,9 @@ class Summary:
             "max_dq_raw_p95": c["max_dq_raw"].percentile(95),
             "limit_violations": self.violations,
             "branches": len(self.branches) or None,
+            "solutions_median": c["solutions"].median(),
+            "wrong_rate": self.wrong[0] / self.wrong[1] if self.wrong[1] else None,
+            "missing_rate": self.missing[0] / self.missing[1] if self.missing[1] else None,
             **{f"{x}_{stat}": (c[x].median() if stat == "median" else c[x].percentile(95))
                for x in SIM_COLUMNS for stat in ("median", "p95")},
         }
@@ -268,7 +280,10 @@ def summarize(rows, spill_dir=None, hold: int = HOLD_VALUES) -> dict:
     the medians and percentiles (numpy's, linear interpolation) are over the trials that have the
     value; time_fail_median_s is the median time of the trials that did not succeed;
     limit_violations counts trials with limit_violation > LIMIT_TOL; branches the distinct values of
-    branch (empty when no trial has one: no closed form, the trajectory suite, or no success). Memory is bounded whatever the
+    branch (empty when no trial has one: no closed form, the trajectory suite, or no success);
+    solutions_median the median of solutions, wrong_rate and missing_rate the fractions of the trials
+    with a solution set (a missing count) that have at least one wrong (missing) solution, as IKFast's
+    test reports them (empty for solvers that return one answer). Memory is bounded whatever the
     number of rows (:class:`Summary`).
     """
     acc = Summary(spill_dir, hold)
