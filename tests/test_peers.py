@@ -1,7 +1,9 @@
 """The URDFs the peers read, cross-simulator FK agreement, and the peer adapters.
 
-The agreement tests and the adapter tests need the ``peers`` extra; each skips, naming the
-missing package, when it is not installed (CI installs the extra, so there they run).
+The agreement tests and the adapter tests need the ``peers`` extra (PyRoki's, the ``pyroki`` extra);
+each skips, naming the missing package, when it is not installed (CI installs the extras, so there
+they run). tests/test_peers_reference.py has the tests particular to TRAC-IK, EAIK, IK-Geo, frankik and
+PyRoki.
 """
 
 from __future__ import annotations
@@ -25,13 +27,20 @@ ARMS = robots.names()
 N_CONFIGS = 40
 FK_TOL_POS = 1e-6  # [m]
 FK_TOL_ROT = 1e-6  # [rad]
-PEERS = ("pybullet", "ikpy", "mink", "pink", "rtb-lm")
+PEERS = ("pybullet", "ikpy", "mink", "pink", "rtb-lm", "trac-ik", "eaik", "ik-geo", "frankik", "pyroki")
+CLOSED_FORM_PEERS = ("eaik", "ik-geo", "frankik")  # every solution of a pose; at the start's q7 on a 7-joint arm
+ITERATIVE_PEERS = tuple(p for p in PEERS if p not in CLOSED_FORM_PEERS)
 HINTS = {
     "pybullet": "pip install pybullet",
     "ikpy": "pip install 'ikbench[peers]'",
     "mink": "pip install 'ikbench[peers]'",
     "pink": "pip install 'ikbench[peers]'",
     "rtb-lm": "pip install 'ikbench[peers]'",
+    "trac-ik": "pip install 'ikbench[peers]'",
+    "eaik": "pip install 'ikbench[peers]'",
+    "ik-geo": "pip install 'ikbench[peers]'",
+    "frankik": "pip install 'ikbench[peers]'",
+    "pyroki": "pip install 'ikbench[pyroki]'",
 }
 
 
@@ -247,13 +256,26 @@ def rtb_fk(robot):
     return fk, lambda: None
 
 
-FK_PEERS = {"pybullet": pybullet_fk, "ikpy": ikpy_fk, "pinocchio": pinocchio_fk, "rtb": rtb_fk}
+def tracik_fk(robot):
+    pytracik = need("pytracik")
+    solver = pytracik.TRAC_IK("base", EE_LINK, urdf_path(robot).read_text(), 0.005, 1e-5, pytracik.SolveType.Speed)
+    perm = [link.qindex for link in robot.chain().links if link.joint != "fixed"]
+
+    def fk(q):
+        T = pytracik.fk(solver, np.asarray(q, dtype=float)[perm])
+        return T[:3, 3], T[:3, :3]
+
+    return fk, lambda: None
+
+
+FK_PEERS = {"pybullet": pybullet_fk, "ikpy": ikpy_fk, "pinocchio": pinocchio_fk, "rtb": rtb_fk, "trac-ik": tracik_fk}
 
 
 @pytest.mark.parametrize("peer", sorted(FK_PEERS))
 @pytest.mark.parametrize("name", ARMS)
 def test_urdf_fk_in_peer_agrees_with_mujoco(name, peer):
-    """FK of the shipped URDF in pybullet, ikpy, pinocchio and rtb is MuJoCo's to 1e-6 m and 1e-6 rad."""
+    """FK of the shipped URDF in pybullet, ikpy, pinocchio, rtb and TRAC-IK (KDL) is MuJoCo's to 1e-6 m and
+    1e-6 rad."""
     robot = robots.load(name)
     fk, close = FK_PEERS[peer](robot)
     try:
@@ -287,17 +309,19 @@ def reachable_cases(robot, n, seed):
     return out
 
 
-def test_peer_group_lists_exactly_the_five_adapters():
-    """solvers.GROUPS['peers'] is the five adapters, each flagged peer = True, none of the project's own."""
+def test_peer_group_lists_exactly_the_ten_adapters():
+    """solvers.GROUPS['peers'] is the ten adapters, each flagged peer = True and of family peer, none of the
+    project's own."""
     assert solvers.GROUPS["peers"]() == sorted(PEERS)
-    assert all(solvers.get_class(n).peer for n in PEERS)
+    assert all(solvers.get_class(n).peer and solvers.get_class(n).family == "peer" for n in PEERS)
     assert not set(PEERS) & set(solvers.GROUPS["own"]())
 
 
 @pytest.mark.parametrize("robot_name", ["panda", "ur5e"])
-@pytest.mark.parametrize("peer", PEERS)
+@pytest.mark.parametrize("peer", ITERATIVE_PEERS)
 def test_peer_solves_reachable_targets_checked_by_mujoco_fk(peer, robot_name):
-    """Each available peer reaches targets near its start; the pose is checked by MuJoCo FK, not the peer's flag."""
+    """Each available iterative peer reaches targets near its start; the pose is checked by MuJoCo FK, not the
+    peer's flag (the closed-form peers: tests/test_peers_reference.py)."""
     solver = peer_or_skip(peer)
     robot = robots.load(robot_name)
     kin = robot.kinematics()
@@ -331,7 +355,8 @@ def test_limit_respecting_peers_return_q_within_limits(peer):
 
 
 def test_unreachable_target_is_not_reported_as_success():
-    """A target 3 m away ends every available peer with success False and a non-converged status."""
+    """A target 3 m away ends every available peer with success False and a non-converged status (a closed
+    form's "unreachable")."""
     robot = robots.load("panda")
     kin = robot.kinematics()
     target = robots.Pose(np.array([3.0, 0.0, 0.5]), np.eye(3))
@@ -340,7 +365,8 @@ def test_unreachable_target_is_not_reported_as_success():
         if not solvers.available(peer)[0]:
             continue
         res = solvers.make(peer).solve(kin, target, robot.home, max_iters=60, seed=0)
-        assert not res.success and res.status in ("max_iters", "error"), (peer, res.status)
+        allowed = ("unreachable",) if peer in CLOSED_FORM_PEERS else ("max_iters", "error")
+        assert not res.success and res.status in allowed, (peer, res.status)
         assert res.pos_err > 1.0 and np.all(np.isfinite(res.q))
         ran += 1
     if not ran:
@@ -454,14 +480,22 @@ def test_peer_models_are_built_once_per_robot():
     assert solver.model_for(robots.load("panda").kinematics()) is not model
 
 
-@pytest.mark.parametrize("robot_name", ["panda", "planar2"])
-@pytest.mark.parametrize("peer", PEERS)
+# the robots each peer's prepare/finish is checked on: the Panda, and the planar arm where the peer solves it
+# (the 6- and 7-joint closed forms and the full-pose PyRoki do not: the UR5e instead; frankik: the Panda only)
+PREPARE_CASES = [(p, r) for p in PEERS if p != "trac-ik"
+                 for r in ("panda", {"eaik": "ur5e", "ik-geo": "ur5e", "pyroki": "ur5e", "frankik": None}.get(p, "planar2"))
+                 if r is not None]
+
+
+@pytest.mark.parametrize("peer, robot_name", PREPARE_CASES)
 def test_prepare_then_finish_of_call_equals_solve(peer, robot_name):
     """finish(call(None)) of prepare is solve's answer: q to the bit, status, iterations, restarts and history;
-    a call made again, or after another target was prepared, gives it again."""
+    a call made again, or after another target was prepared, gives it again. (TRAC-IK races two threads
+    against a wall-clock timeout, so its answers need not repeat: tests/test_peers_reference.py.)"""
     solver = peer_or_skip(peer)
     robot = robots.load(robot_name)
     kin = robot.kinematics()
+    assert solver.supports(kin) == (True, "")
     cases = reachable_cases(robot, 4, seed=13)
     for i, (target, q0) in enumerate(cases):
         for record in (False, True):
@@ -480,6 +514,10 @@ def test_prepare_then_finish_of_call_equals_solve(peer, robot_name):
                     assert res.history is None
                 else:
                     np.testing.assert_array_equal(res.history, ref.history)
+                if ref.solutions is None:
+                    assert res.solutions is None
+                else:
+                    np.testing.assert_array_equal(res.solutions, ref.solutions)
 
 
 def test_pybullet_nullspace_needs_the_dls_solver():
@@ -527,7 +565,8 @@ def test_pybullet_limit_modes_measured_inside_the_limits(robot_name):
     assert conv >= 30 and 5 <= inside < conv, counts  # most converge; many of those outside the limits
 
 
-MISSING = {"pybullet": "pybullet", "ikpy": "ikpy", "mink": "mink", "pink": "pink", "rtb-lm": "roboticstoolbox"}
+MISSING = {"pybullet": "pybullet", "ikpy": "ikpy", "mink": "mink", "pink": "pink", "rtb-lm": "roboticstoolbox",
+           "trac-ik": "pytracik", "eaik": "eaik", "ik-geo": "ik_geo", "frankik": "frankik", "pyroki": "pyroki"}
 
 
 @pytest.mark.parametrize("peer", PEERS)
@@ -552,7 +591,8 @@ def test_import_solvers_works_without_any_peer_package():
     """`import solvers` never imports a peer library: with all of them blocked it imports and lists them."""
     code = (
         "import sys\n"
-        "for m in ('pybullet', 'ikpy', 'mink', 'pinocchio', 'pink', 'roboticstoolbox'):\n"
+        "for m in ('pybullet', 'ikpy', 'mink', 'pinocchio', 'pink', 'roboticstoolbox', 'pytracik', 'eaik', 'ik_geo',\n"
+        "          'frankik', 'pyroki'):\n"
         "    sys.modules[m] = None\n"
         "import solvers\n"
         "print(sorted(n for n in solvers.GROUPS['peers']() if not solvers.available(n)[0]))\n"
@@ -570,6 +610,6 @@ def test_urdf_peers_do_not_support_a_robot_urdf_cannot_describe(tmp_path):
     kin = robots.load(path, ee_site="tool").kinematics()
     why = ("joint 'j2' of ref.xml has reference position 0.25; URDF joints turn from 0, "
            "so it cannot be written as URDF")
-    for peer in ("pybullet", "ikpy", "pink", "rtb-lm"):
+    for peer in ("pybullet", "ikpy", "pink", "rtb-lm", "trac-ik", "pyroki"):
         assert solvers.make(peer).supports(kin) == (False, why)
     assert solvers.make("mink").supports(kin) == (True, "")

@@ -25,7 +25,9 @@ import numpy as np
 from ..base import IKResult, Param
 from ..limits import FULL_TURN
 from ..loop import pose_errors
-from ._common import PeerSolver
+from robots.errors import InputError
+
+from ._common import PeerSolver, import_peer
 
 DUP_TOL = 1e-9
 """Two solutions whose joints all agree to DUP_TOL [rad] are one."""
@@ -58,7 +60,7 @@ def admit(raw, q0, lo, hi) -> np.ndarray:
     raw = np.asarray(raw, dtype=float).reshape(-1, len(q0))
     if not len(raw):
         return raw
-    X = q0 + np.mod(raw - q0 + math.pi, FULL_TURN) - math.pi
+    X = raw + FULL_TURN * np.round((q0 - raw) / FULL_TURN)  # exact where no turn is added
     X = np.where(X > hi + LIMIT_TOL, X - FULL_TURN, X)
     X = np.where(X < lo - LIMIT_TOL, X + FULL_TURN, X)
     ok = np.all(np.isfinite(X) & (X <= hi + LIMIT_TOL) & (X >= lo - LIMIT_TOL), axis=1)
@@ -85,6 +87,16 @@ class SolutionSetPeer(PeerSolver):
     def __init__(self, **params):
         super().__init__(**params)
         self._plans: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+    def require(self, kin):
+        """The plan of ``kin``'s robot for a solve: PeerUnavailableError with the pip command when the library
+        is missing, InputError saying why when it does not apply to the robot."""
+        for module in self.MODULES:
+            import_peer(module, self.HINT, self.name)
+        plan, why = self.plan_for(kin)
+        if plan is None:
+            raise InputError(f"solver {self.name!r} does not apply to {kin.robot.name}: {why}")
+        return plan
 
     def plan_for(self, kin):
         """(plan, "") or (None, why), read once per robot."""
@@ -134,7 +146,9 @@ class SolutionSetPeer(PeerSolver):
 
     def solution_family(self, kin):
         plan, _ = self.plan_for(kin)
-        j = None if plan is None else self.held(plan)
+        if plan is None:
+            return None
+        j = self.held(plan)
         return ("pose",) if j is None else ("joint", j)
 
     def answer(self, kin, target, q0, raw, ls, tol_pos, tol_rot, record, note="") -> IKResult:

@@ -78,7 +78,7 @@ class EAIKSolver(SolutionSetPeer):
 
     @classmethod
     def available(cls):
-        return peer_available(("eaik.pybindings.EAIK",), cls.HINT)
+        return peer_available(("eaik", "eaik.pybindings.EAIK"), cls.HINT)  # the package, then its binding
 
     def held(self, plan):
         return plan.joint
@@ -110,11 +110,7 @@ class EAIKSolver(SolutionSetPeer):
         return _robot(plan, value)
 
     def prepare(self, kin, target, q0, tol_pos=1e-4, tol_rot=1e-3, max_iters=200, *, seed=None, record=True):
-        plan, _ = self.plan_for(kin)
-        if plan is None:
-            from robots.errors import InputError
-
-            raise InputError(f"solver 'eaik' does not apply to {kin.robot.name}: {self.supports(kin)[1]}")
+        plan = self.require(kin)
         value = self.held_value(kin, plan, q0)
         plan, rob = self.model_at(kin, value)
         T = np.eye(4)

@@ -83,13 +83,9 @@ class FrankIK(SolutionSetPeer):
         return None
 
     def prepare(self, kin, target, q0, tol_pos=1e-4, tol_rot=1e-3, max_iters=200, *, seed=None, record=True):
+        plan = self.require(kin)
         import frankik
 
-        plan, why = self.plan_for(kin)
-        if plan is None:
-            from robots.errors import InputError
-
-            raise InputError(f"solver 'frankik' does not apply to {kin.robot.name}: {why}")
         q7 = self.held_value(kin, plan, q0)
         T = np.eye(4)
         T[:3, :3] = target.R

@@ -180,11 +180,7 @@ class IKGeoSolver(SolutionSetPeer):
         return _Model(plan, value)
 
     def prepare(self, kin, target, q0, tol_pos=1e-4, tol_rot=1e-3, max_iters=200, *, seed=None, record=True):
-        plan, why = self.plan_for(kin)
-        if plan is None:
-            from robots.errors import InputError
-
-            raise InputError(f"solver 'ik-geo' does not apply to {kin.robot.name}: {why}")
+        plan = self.require(kin)
         plan, m = self.model_at(kin, self.held_value(kin, plan, q0))
         Rt, t = m.frame(target.p, target.R)
         get_ik = m.robot.get_ik

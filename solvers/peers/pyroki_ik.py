@@ -123,9 +123,10 @@ class PyRoki(PeerSolver):
         self._warm: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
     def supports(self, kin):
-        if len(kin.task_rows) != 6:
+        ok, why = super().supports(kin)
+        if ok and len(kin.task_rows) != 6:
             return False, f"the pyroki adapter solves full poses; {kin.robot.name} has a {len(kin.task_rows)}-row task"
-        return super().supports(kin)
+        return ok, why
 
     def _build(self, robot):
         return _Model(robot)

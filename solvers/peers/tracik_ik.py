@@ -108,9 +108,10 @@ class TracIK(PeerSolver):
         self._by_robot: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
     def supports(self, kin):
-        if len(kin.task_rows) != 6:
+        ok, why = super().supports(kin)
+        if ok and len(kin.task_rows) != 6:
             return False, f"TRAC-IK solves full poses; {kin.robot.name} has a {len(kin.task_rows)}-row task"
-        return super().supports(kin)
+        return ok, why
 
     def epsilon_for(self, tol_pos: float, tol_rot: float) -> float:
         return auto_epsilon(tol_pos, tol_rot) if self.epsilon == "auto" else float(self.epsilon)
