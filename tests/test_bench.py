@@ -319,3 +319,68 @@ def test_bench_run_refuses_bad_options():
         bench.run(["ur5e"], ["lm-fast"], out=io.StringIO(), n=0)
     with pytest.raises(InputError, match=r"^unknown bench option 'samples'; known: batch_calls, "):
         bench.run(["ur5e"], ["lm-fast"], out=io.StringIO(), samples=3)
+
+
+def _same_solution_sets(name, robot_name, n=12):
+    """Per trial: the adapter's solutions and the direct call's, mapped into the limits and ordered as the
+    adapter maps them, compared to the bit."""
+    from solvers.peers._solutions import admit
+
+    robot = robots.load(robot_name)
+    kin = robot.kinematics()
+    solver = solvers.make(name)
+    fn, why = direct_for(solver, kin)
+    assert fn is not None, why
+    lo, hi = kin.joint_limits[:, 0], kin.joint_limits[:, 1]
+    same, count = [], 0
+    for t in suites.make("reachable", robot, n, seed=0):
+        q0 = np.array(t.q0)
+        res = solver.solve(kin, t.target, q0, TOL_POS, TOL_ROT, 1000, seed=t.seed, record=False)
+        call, answer = fn(solver, kin, t.target, q0, t.seed, 1000, TOL_POS, TOL_ROT)
+        got = admit(answer(call(None)), q0, lo, hi)
+        same.append(got.shape == res.solutions.shape and np.array_equal(got, res.solutions))
+        count += len(got)
+    assert count >= n // 2, count  # the sets compared are not all empty
+    return same
+
+
+@needs("eaik", "ik-geo", "frankik")
+@pytest.mark.parametrize("name,robot_name", [("eaik", "ur5e"), ("eaik", "panda"), ("eaik", "iiwa7"),
+                                             ("ik-geo", "ur5e"), ("ik-geo", "panda"), ("ik-geo", "iiwa7"),
+                                             ("frankik", "panda")])
+def test_closed_form_peers_direct_calls_answer_as_their_adapters(name, robot_name):
+    """EAIK's calculate_IK, IK-Geo's get_ik and frankik's ik_full called as their users write them give the
+    adapter's solution set to the bit (the held joint at the start's value)."""
+    assert all(_same_solution_sets(name, robot_name))
+
+
+@needs("pyroki")
+def test_pyroki_direct_call_answers_as_the_adapter():
+    """PyRoki's jitted solve called directly returns the adapter's q to the bit."""
+    assert all(_same_answers("pyroki", "ur5e", n=6))
+
+
+@needs("trac-ik", "eaik", "ik-geo", "frankik", "pyroki")
+def test_bench_reference_peer_lines_compile_line_batch_and_goals():
+    """With the reference peers: TRAC-IK's, EAIK's, IK-Geo's and frankik's adapter and direct lines on all n
+    targets, PyRoki's on --peer-n after a compile line of its own, the batch comparison of lm-fast and PyRoki
+    at one batch size, and the reference goals (TRAC-IK, the closed forms, the batch) in the goal check."""
+    res, out = run_bench(["panda"], ["lm-fast", "analytic", "trac-ik", "eaik", "ik-geo", "frankik", "pyroki"],
+                         n=10, peer_n=4, batch_n=12, max_iters=100)
+    rows = rows_of(out, "panda")
+    for label in ("trac-ik", "trac-ik direct", "eaik", "eaik direct", "ik-geo", "ik-geo direct", "frankik",
+                  "frankik direct"):
+        assert rows[label][0] == "10", label
+    assert rows["pyroki"][0] == "4" and rows["pyroki direct"][0] == "4"
+    assert "panda    pyroki: compiled in " in out and "(JAX, once per robot and iteration cap; not in any time below)" in out
+    lines = res["robots"]["panda"]["lines"]
+    for label in ("eaik", "eaik direct", "frankik", "frankik direct"):
+        assert lines[label].solutions is not None
+    cmp_ = res["robots"]["panda"]["batch_compare"]
+    assert cmp_["n"] == 12 and set(cmp_["lines"]) == {"lm-fast", "pyroki"}
+    assert "pyroki: batched solve compiled in" in out
+    goals = out.split("goals (")[1]
+    assert "lm-fast success >= trac-ik's at <= 1/10 of its median" in goals
+    for peer in ("eaik", "ik-geo", "frankik"):
+        assert f"analytic.solutions faster than {peer} direct" in goals
+    assert "batch of 12 (3 calls each): lm-fast " in goals and "; pyroki " in goals

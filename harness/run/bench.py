@@ -24,6 +24,13 @@ Lines per robot:
   gives every solution of the target (the Panda's at the start's q7, the iiwa's at the start's arm
   angle); the time is of that call, and success means that some solution passes the re-check.
 
+The reference peers TRAC-IK, EAIK, IK-Geo and frankik (``FULL_PEERS``) take all ``n`` trials in both their
+adapter and direct lines; a peer that returns every solution has its success judged as ``analytic``'s (one
+solution passes). PyRoki's JAX compile runs before its lines (``PyRoki.warm``) and is printed on a line of
+its own; with PyRoki and a batch, lm-fast's ``solve_batch`` and PyRoki's batched solve are timed at one
+batch size (``COMPARE_BATCH_N``, at most ``batch_n``), each after a first call that compiles and warms it:
+the median targets/s of ``COMPARE_BATCH_CALLS`` calls, the success by the re-check and the p99 errors.
+
 The ratios "vs rtb-lm direct" and "vs pybullet direct" are the reference's median over the own line's
 median, on the same targets (the first trials both solved). The batch lines time ``solve_batch`` of
 ``lm-fast`` over ``batch_n`` trials: after one warm-up call, ``batch_calls`` (at least 9) timed calls
@@ -33,7 +40,11 @@ ratio to 1 thread. Every call must return the same q; the first is re-checked.
 
 The goal check at the end reads, per arm: lm-fast's median at most a fifth of rtb-lm direct's,
 lm-fast's success at least 99.9% at the strict tolerance inside the limits, the median of analytic's
-all-solutions call at most 5 us. These are benchmark figures of the machine the bench ran on, printed with its load.
+all-solutions call at most 5 us; and against the reference peers (:func:`reference_goals`): lm-fast's
+success at least TRAC-IK's (direct) at no more than a tenth of its median, analytic's all-solutions call
+faster than EAIK's, IK-Geo's and frankik's direct calls on the same targets (on the Panda also with more
+solutions a target than frankik), and the batch comparison with PyRoki, reported. These are benchmark
+figures of the machine the bench ran on, printed with its load.
 """
 
 from __future__ import annotations
@@ -65,6 +76,14 @@ FAST = "lm-fast"
 ANALYTIC = "analytic"
 REF_PEERS = ("rtb-lm", "pybullet")
 """The peers whose direct lines take all n trials and every own line is compared against."""
+FULL_PEERS = ("trac-ik", "eaik", "ik-geo", "frankik")
+"""The reference peers fast enough for all n trials, adapter and direct lines both (their goals are
+stated on n)."""
+TRACIK, PYROKI = "trac-ik", "pyroki"
+CLOSED_FORM_PEERS = ("eaik", "ik-geo", "frankik")
+GOAL_TRACIK_SPEEDUP = 10.0  # lm-fast's median at most 1 / 10 of TRAC-IK's, at no less success
+COMPARE_BATCH_N = 1000  # the batch size PyRoki's batched solve and lm-fast's solve_batch are compared at
+COMPARE_BATCH_CALLS = 3
 MIN_BATCH_CALLS = 9
 DEFAULTS = dict(n=10000, peer_n=100, batch_n=20000, batch_calls=MIN_BATCH_CALLS, seed=0, tol_pos=1e-5,
                 tol_rot=1e-4, max_iters=3000, timeout=1.0, peer_budget=60.0, csv=None)
@@ -174,7 +193,7 @@ def time_solver(name: str, solver, kin, checker: Checker, trials, opts, budget_s
     except Exception as e:  # a broken peer is reported, not fatal to the bench
         return Line(kin.robot.name, name, kind, np.zeros(0), np.zeros(0, bool), np.zeros(0), 1,
                     f"warm-up failed: {_short(e)}")
-    all_solutions = type(solver).family == "analytic"
+    all_solutions = type(solver).family == "analytic" or solver.solution_family(kin) is not None
     times, ok, its, counts = [], [], [], []
     errors = 0
     spent = 0.0
@@ -245,7 +264,7 @@ def time_direct(name: str, fn, solver, kin, checker: Checker, trials, opts, budg
         if spent > budget_s:
             break
     note = f"time budget {budget_s:g} s reached after {len(times)} solves" if len(times) < len(trials) else ""
-    several = type(solver).family == "analytic"
+    several = type(solver).family == "analytic" or solver.solution_family(kin) is not None
     return Line(robot, name, kind, np.array(times), np.array(ok, bool), np.full(len(times), math.nan), errors,
                 note, np.array(counts) if several else None)
 
@@ -438,6 +457,73 @@ def goals(results: dict, opts: dict) -> list[tuple[str, str, str]]:
     return out
 
 
+def reference_goals(results: dict, opts: dict) -> list[tuple[str, str, str]]:
+    """The goals against the field's reference solvers, per arm (robot, what and the figures, verdict):
+    lm-fast at least TRAC-IK's success at no more than 1/10 of its median (TRAC-IK's direct call);
+    analytic's every-solution call faster than EAIK's, IK-Geo's and frankik's direct calls on the targets
+    both solved, and on the Panda more solutions than frankik's; and the batch comparison with PyRoki."""
+    strict = opts["tol_pos"] <= STRICT[0] and opts["tol_rot"] <= STRICT[1]
+    out = []
+    for rname, r in results["robots"].items():
+        lines = r["lines"]
+        f = lines.get(FAST)
+        tr = lines.get(f"{TRACIK} direct")
+        if f is not None and f.n and tr is not None and tr.n:
+            m = min(f.n, tr.n)
+            a, b = f.first(m), tr.first(m)
+            x = b.median / a.median
+            what = (f"{FAST} success >= {TRACIK}'s at <= 1/{GOAL_TRACIK_SPEEDUP:g} of its median: "
+                    f"{100 * a.success:.2f}% vs {100 * b.success:.2f}%, {_fmt_us(a.median)} vs {_fmt_us(b.median)} us "
+                    f"({x:.1f}x) on {m} targets{_short_n(b)}")
+            met = a.success >= b.success and x >= GOAL_TRACIK_SPEEDUP
+            out.append((rname, what, ("met" if met else "not met") if strict else "not checked"))
+        sols = lines.get(f"{ANALYTIC} solutions")
+        for peer in CLOSED_FORM_PEERS:
+            d = lines.get(f"{peer} direct")
+            if sols is None or not sols.n or d is None or not d.n:
+                continue
+            m = min(sols.n, d.n)
+            a, b = sols.first(m), d.first(m)
+            what = (f"{ANALYTIC}.solutions faster than {peer} direct: {_fmt_us(a.median)} vs {_fmt_us(b.median)} us "
+                    f"({b.median / a.median:.2f}x) on {m} targets{_short_n(b)}")
+            met = a.median < b.median
+            if peer == "frankik" and a.solutions is not None and b.solutions is not None:
+                ma, mb = float(a.solutions.mean()), float(b.solutions.mean())
+                what += f"; {ma:.3f} vs {mb:.3f} solutions a target"
+                met = met and ma > mb
+            out.append((rname, what, "met" if met else "not met"))
+        cmp_ = r.get("batch_compare")
+        if cmp_:
+            parts = [f"{k} {v['rate']:.0f} targets/s, {100 * v['success']:.2f}% success, p99 error "
+                     f"{v['pos_p99']:.1e} m / {v['rot_p99']:.1e} rad" for k, v in cmp_["lines"].items()]
+            out.append((rname, f"batch of {cmp_['n']} ({cmp_['calls']} calls each): " + "; ".join(parts), "reported"))
+    return out
+
+
+def compare_batches(kin, checker, trials, opts, pyroki) -> dict:
+    """lm-fast's solve_batch and PyRoki's batched solve on the same ``trials`` (one batch): each compiled and
+    warmed by a first call, then COMPARE_BATCH_CALLS timed calls; the median targets/s, the success by the
+    MuJoCo re-check and the p99 of the pose errors. PyRoki's compile time is the first call's, apart."""
+    targets = [t.targets[0] for t in trials]
+    P, R = stack_targets(targets)
+    Q0 = np.array([t.q0 for t in trials])
+    args = (opts["tol_pos"], opts["tol_rot"], opts["max_iters"])
+    out = {}
+    compile_s = pyroki.warm(kin, opts["max_iters"], batch=len(trials))
+    for label, solver in ((FAST, solvers.make(FAST)), (PYROKI, pyroki)):
+        first = solver.solve_batch(kin, (P, R), Q0, *args, seed=trials[0].seed)
+        rates = []
+        for _ in range(COMPARE_BATCH_CALLS):
+            batch, err, dt = timed(lambda _d: solver.solve_batch(kin, (P, R), Q0, *args, seed=trials[0].seed), 0)
+            if err:
+                raise RuntimeError(f"{label} solve_batch failed: {err}")
+            rates.append(len(trials) / dt)
+        ok = np.array([recheck(checker, tg, q, opts["tol_pos"], opts["tol_rot"]) for tg, q in zip(targets, first.q)])
+        out[label] = {"rate": float(np.median(rates)), "success": float(ok.mean()),
+                      "pos_p99": float(np.percentile(first.pos_err, 99)), "rot_p99": float(np.percentile(first.rot_err, 99))}
+    return {"n": len(trials), "calls": COMPARE_BATCH_CALLS, "compile_s": compile_s, "lines": out}
+
+
 def _make(sname):
     solver = sname.make() if hasattr(sname, "make") else solvers.make(sname)  # a SolverSpec, or a name
     return solver, getattr(sname, "label", sname)
@@ -495,7 +581,10 @@ def run(robot_names, solver_names=None, out=None, **kw) -> dict:
             if not solver.supports(kin)[0]:
                 continue
             is_peer = type(solver).peer
-            n = opts["peer_n"] if is_peer else opts["n"]
+            if hasattr(solver, "warm"):  # JAX: compiled here, outside every timed solve, and said so
+                p(f"{rname:<8} {sname}: compiled in {solver.warm(kin, opts['max_iters']):.2f} s (JAX, once per robot "
+                  f"and iteration cap; not in any time below)")
+            n = opts["n"] if solver.name in FULL_PEERS else opts["peer_n"] if is_peer else opts["n"]
             budget = opts["peer_budget"] if is_peer else math.inf
             lines[sname] = time_solver(sname, solver, kin, checker, trials[:n], opts, budget,
                                        "peer" if is_peer else "own")
@@ -504,7 +593,7 @@ def run(robot_names, solver_names=None, out=None, **kw) -> dict:
                 lines[label] = time_direct(label, solutions_call, solver, kin, checker, trials[:n], opts, budget, "own")
             fn, _why = direct_for(solver, kin)
             if fn is not None:
-                dn = opts["n"] if (not is_peer or solver.name in REF_PEERS) else opts["peer_n"]
+                dn = opts["n"] if (not is_peer or solver.name in REF_PEERS + FULL_PEERS) else opts["peer_n"]
                 label = f"{sname} direct" if is_peer else f"{sname} kernel"
                 lines[label] = time_direct(label, fn, solver, kin, checker, trials[:dn], opts, budget,
                                            "direct" if is_peer else "kernel")
@@ -538,14 +627,25 @@ def run(robot_names, solver_names=None, out=None, **kw) -> dict:
                   f"targets/s, median of {batch['calls']} calls "
                   f"({batch['n'] / s.max():.0f}-{batch['n'] / s.min():.0f}); "
                   f"{v['vs_1']:.2f}x of 1 thread")
-        results["robots"][rname] = {"lines": lines, "batch": batch}
+        pyroki = next((sv for sv, _ in made if sv.name == PYROKI and sv.supports(kin)[0]), None)
+        batch_compare = None
+        if pyroki is not None and FAST in lines and opts["batch_n"] > 0:
+            ctrials = suites.make("reachable", robot, min(COMPARE_BATCH_N, opts["batch_n"]), seed=opts["seed"])
+            batch_compare = compare_batches(kin, checker, ctrials, opts, pyroki)
+            p(f"{rname:<8} {PYROKI}: batched solve compiled in {batch_compare['compile_s']:.2f} s for a batch of "
+              f"{batch_compare['n']} (not in the rates)")
+            for label, v in batch_compare["lines"].items():
+                p(f"{rname:<8} {label + ' batch ' + str(batch_compare['n']):<{w}} {batch_compare['n']:>6} "
+                  f"{100 * v['success']:>7.2f}% {'':>16} {v['rate']:>9.0f}  targets/s, median of "
+                  f"{batch_compare['calls']} calls; p99 error {v['pos_p99']:.1e} m, {v['rot_p99']:.1e} rad")
+        results["robots"][rname] = {"lines": lines, "batch": batch, "batch_compare": batch_compare}
     p("")
     p(f"end: {load_text()}")
     p("vs X direct = X called directly: its median per solve / this line's median on the same targets "
       "(higher: this line faster).")
     p("")
     p("goals (benchmark figures of this run on this machine):")
-    for rname, what, verdict in goals(results, opts):
+    for rname, what, verdict in goals(results, opts) + reference_goals(results, opts):
         p(f"{rname:<8} {verdict:<12} {what}")
     if csv_path is not None:
         write_csv(csv_path, results)

@@ -65,9 +65,10 @@ def admit(raw, q0, lo, hi) -> np.ndarray:
     X = np.where(X < lo - LIMIT_TOL, X + FULL_TURN, X)
     ok = np.all(np.isfinite(X) & (X <= hi + LIMIT_TOL) & (X >= lo - LIMIT_TOL), axis=1)
     X = np.clip(X[ok], lo, hi)
+    same = (np.abs(X[:, None, :] - X[None, :, :]).max(axis=2) <= DUP_TOL).tolist()
     keep = []
-    for i in range(len(X)):
-        if not any(np.max(np.abs(X[i] - X[j])) <= DUP_TOL for j in keep):
+    for i, row in enumerate(same):
+        if not any(row[j] for j in keep):
             keep.append(i)
     X = X[keep]
     return X[np.argsort(np.sum((X - q0) ** 2, axis=1), kind="stable")]
@@ -159,7 +160,7 @@ class SolutionSetPeer(PeerSolver):
         raw = np.asarray(raw, dtype=float).reshape(-1, kin.dof)
         ls = np.asarray(ls, dtype=bool).reshape(-1)
         S = admit(raw[~ls], q0, lo, hi)
-        e0 = pose_errors(kin, target, q0)
+        e0 = pose_errors(kin, target, q0) if record or not len(S) else None
         m = len(S)
         if m:
             q = S[0].copy()
