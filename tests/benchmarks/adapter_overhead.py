@@ -104,7 +104,7 @@ def measure(peer: str, robot, trials, rounds: int, max_iters: int, boot: int, rn
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--robots", default="panda,ur5e,iiwa7")
-    ap.add_argument("--peers", default="pybullet,rtb-lm,ikpy,mink,pink,lm-fast")
+    ap.add_argument("--peers", default="pybullet,rtb-lm,ikpy,mink,pink,trac-ik,eaik,ik-geo,frankik,pyroki,lm-fast")
     ap.add_argument("--n", type=int, default=300, help="trials per robot (reachable suite)")
     ap.add_argument("--rounds", type=int, default=3, help="timed A/B pairs per trial")
     ap.add_argument("--seed", type=int, default=0)
