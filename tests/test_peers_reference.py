@@ -207,6 +207,8 @@ def test_closed_form_peers_refuse_what_they_cannot_decompose_with_the_reason(tmp
     assert ikgeo.plan_for(robots.load(path).kinematics())[0].family == "three_parallel"
     for name in ("ur5e", "panda", "iiwa7", "gen3"):
         assert eaik.supports(_kin(name)) == (True, "") and ikgeo.supports(_kin(name)) == (True, "")
+    assert solvers.make("eaik", fixed_joint=3).supports(_kin("ur5e")) == (
+        False, "fixed_joint=3 applies to 7-joint arms; ur5e has 6 joints, none held")
     assert frank.supports(_kin("panda")) == (True, "")
     assert frank.supports(_kin("ur5e")) == (False, "frankik solves the Franka Panda only; ur5e has 6 joints")
     ok, why = frank.supports(_kin("iiwa7"))

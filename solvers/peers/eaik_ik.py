@@ -88,6 +88,8 @@ class EAIKSolver(SolutionSetPeer):
         if kin.dof not in (6, 7):
             return None, f"EAIK's adapter takes 6-joint arms and 7-joint arms with one joint held; {name} has " \
                          f"{kin.dof} joints"
+        if kin.dof == 6 and self.fixed_joint != "auto":
+            return None, f"fixed_joint={self.fixed_joint} applies to 7-joint arms; {name} has 6 joints, none held"
         s = Screws.of(kin)
         if kin.dof == 6:
             plan = _Plan(s, None)

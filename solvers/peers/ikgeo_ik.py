@@ -142,6 +142,8 @@ class IKGeoSolver(SolutionSetPeer):
         if kin.dof not in (6, 7):
             return None, f"IK-Geo's adapter takes 6-joint arms and 7-joint arms with one joint held; {name} has " \
                          f"{kin.dof} joints"
+        if kin.dof == 6 and self.fixed_joint != "auto":
+            return None, f"fixed_joint={self.fixed_joint} applies to 7-joint arms; {name} has 6 joints, none held"
         s = Screws.of(kin)
         none = ("IK-Geo has no closed-form solver for {what}: it needs a spherical wrist (axes 4, 5, 6 meeting) "
                 "or axes 2, 3, 4 parallel, in one direction along the chain or the other")
