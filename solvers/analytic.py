@@ -185,7 +185,9 @@ class Analytic(Solver):
     * "converged": at least one solution; the message gives the count, and notes a singular pose,
       where a joint is free (a continuum of solutions) and keeps its start value;
     * "unreachable": no solution ("target out of reach", for the Panda "... with q7 = x rad"), or
-      none within the limits ("n solution(s), none within the joint limits"); q is the start;
+      none within the limits ("n solution(s), none within the joint limits"); on the arms there is then no
+      answer (``answered`` False: q is the start, the errors NaN), on the planar arms q is the arm
+      stretched (or folded) toward the target;
     * "singular": the nearest solution misses the tolerances (the closed form lost accuracy at a
       singularity); q is that solution;
     * "timeout": the deadline had passed before the solve.
@@ -232,6 +234,17 @@ class Analytic(Solver):
             arm, why = arm_of(kin)
             return arm is not None, why
         return planar2_supported(kin)
+
+    def solution_family(self, kin):
+        """("pose",) on the UR5e, ("joint", 6) on the Panda (solutions at q7), ("arm_angle",) on the iiwa,
+        ("sampled",) for a sweep; None on the planar arm, whose solve returns one answer (see
+        :meth:`solvers.base.Solver.solution_family`)."""
+        name = kin.robot.name
+        if name == "panda":
+            return ("sampled",) if self.q7_samples else ("joint", 6)
+        if name == "iiwa7":
+            return ("sampled",) if self.psi_samples else ("arm_angle",)
+        return ("pose",) if name in ARMS else None  # the planar arm's solve returns one answer
 
     def solutions(self, kin, target, q0=None) -> np.ndarray:
         """Every closed-form solution of ``target``, (k, dof) [rad], in one call: what a user who wants
@@ -366,7 +379,7 @@ class Analytic(Solver):
             where = self._where(arm, value, int(cfg[_ak.C_SAMPLES]))
             why = (f"target out of reach{where}" if nraw == 0
                    else f"{int(nraw)} solution(s){where}, none within the joint limits")
-            return IKResult.of(q0, False, 1, pe0, re0, "unreachable", hist, 0, why)
+            return IKResult.of(q0, False, 1, math.nan, math.nan, "unreachable", hist, 0, why, None, False)
         sols = out[:m]
         why = _COUNTS[m] if m < len(_COUNTS) else f"{m} solution(s)"
         if int(flags) & _ak.F_FREE:

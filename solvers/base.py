@@ -75,7 +75,7 @@ class IKResult:
 
     @classmethod
     def of(cls, q, success, iterations, pos_err, rot_err, status, history=None, restarts=0, message="",
-           solutions=None) -> "IKResult":
+           solutions=None, answered=True) -> "IKResult":
         """The result from fields a solver has already checked: ``status`` one of ``STATUSES``, plain
         Python scalars. Equal to the constructor's, at a third of its cost, which on a compiled
         solve of a few microseconds is a large share of what a caller waits for."""
@@ -83,7 +83,7 @@ class IKResult:
         _setattr(r, "__dict__", {"q": q, "success": success, "iterations": iterations, "pos_err": pos_err,
                                  "rot_err": rot_err, "status": status, "history": history,
                                  "restarts": restarts, "message": message, "max_dq_raw": None,
-                                 "iterates": None, "solutions": solutions, "answered": True})
+                                 "iterates": None, "solutions": solutions, "answered": answered})
         return r
 
     @property
@@ -301,6 +301,14 @@ class Solver:
                                   deadline_ns=deadline_ns, starts=starts)
 
         return call, _same
+
+    def solution_family(self, kin) -> tuple | None:
+        """For a solver that returns several solutions (``result.solutions``), what they have in common, so
+        that the harness can compare them with the closed form of ``kin``'s robot: ``("pose",)``, every
+        solution of the pose; ``("joint", j)``, those with joint j (0-based) at its value in ``result.q``;
+        ``("arm_angle",)``, the iiwa's at the arm angle of ``result.q``; ``("sampled",)``, a family sampled
+        over its parameter (counted, not compared). None, the default: a solver that returns one answer."""
+        return None
 
     def for_searches(self, searches: int, cap: int) -> "Solver":
         """This solver set to make at most ``searches`` searches of at most ``cap`` iterations each, with no

@@ -25,7 +25,7 @@ NTRIAL = len(TRIAL_COLUMNS)
 JOURNAL_TRIAL_CELLS = NTRIAL + 2  # a journal trial line: the trials.csv row, then its history and frame row counts
 ROW_STATUSES = ("converged", "max_iters", "singular", "unreachable", "error", "timeout", "over_budget",
                 "max_steps", "tracked", "off_band")  # over_budget: the time protocol; the last three: sim episodes
-_INT_CELLS = ("iterations", "branch", "steps", "vel_limit_hits", "flips")
+_INT_CELLS = ("iterations", "branch", "solutions", "wrong", "missing", "steps", "vel_limit_hits", "flips")
 _VECTOR_CELLS = ANSWER_COLUMNS
 _FLOAT_CELLS = ("pos_err", "rot_err", "time_s", "time_per_iter_s", "time_norm", "max_dq_norm",
                 "min_manipulability", "limit_violation", "seed_gap", "sim_time_s", "track_err_max", "track_err_rms",

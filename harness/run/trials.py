@@ -45,6 +45,7 @@ class Context:
         self.tick = no_tick  # called before every solve: a watchdog's hard time limit counts from it
         self._searcher = None
         self._envs = {}  # suite -> the reach environment of a sim suite, reused across its episodes
+        self._truth = None  # the closed-form solution sets, made on the first solver that returns several
         try:
             self.solver = solver.make()
         except Exception as e:
@@ -54,6 +55,14 @@ class Context:
         if self._searcher is None:
             self._searcher = Searcher(self.solver, self.kin, self.checker, cfg, lambda: self.tick())
         return self._searcher
+
+    def solution_truth(self):
+        """The robot's closed-form solution sets (:class:`~harness.task.solution_sets.SolutionTruth`), made once."""
+        if self._truth is None:
+            from ..task.solution_sets import SolutionTruth
+
+            self._truth = SolutionTruth(self.robot, self.checker.kin)
+        return self._truth
 
     def sim_env(self, suite: str, cfg: RunConfig):
         """The reach environment of sim suite ``suite`` in the run's mode and tolerances, made once."""
@@ -126,6 +135,15 @@ def _given(trial) -> dict:
     for a path's frames) and its start."""
     poses = np.array([np.concatenate((t.p, np.asarray(t.R).ravel())) for t in trial.targets])
     return {"target": vector_cell(poses), "q_start": vector_cell(trial.q0)}
+def _solution_set(ctx: Context, trial, res, cfg: RunConfig) -> dict:
+    """solutions, wrong and missing of a solver that returns several solutions (else empty), measured after
+    the timed calls against the closed form (:mod:`harness.task.solution_sets`)."""
+    family = ctx.solver.solution_family(ctx.kin) if ctx.solver is not None else None
+    if family is None:
+        return {}
+    from ..task.solution_sets import solution_metrics
+
+    return solution_metrics(ctx.solution_truth(), ctx.checker, trial.target, res, family, cfg.tol_pos, cfg.tol_rot)
 
 
 def point_row(ctx: Context, combo: Combo, trial, found, cfg: RunConfig, floor_s: float) -> list:
@@ -138,7 +156,7 @@ def point_row(ctx: Context, combo: Combo, trial, found, cfg: RunConfig, floor_s:
     if found.check is None and found.error == "" and not res.answered:  # failed, and the library kept no answer
         return trial_row(combo, trial, status=res.status, iterations=found.iterations, searches=found.searches,
                          error=res.message or "the solver returned no answer of its own", **given,
-                         **_times(found.elapsed, found.iterations, floor_s))
+                         **_solution_set(ctx, trial, res, cfg), **_times(found.elapsed, found.iterations, floor_s))
     if found.check is None:
         return trial_row(combo, trial, time_s=found.elapsed, iterations=found.iterations, searches=found.searches,
                          error=found.error, **given)
@@ -156,7 +174,8 @@ def point_row(ctx: Context, combo: Combo, trial, found, cfg: RunConfig, floor_s:
                      pos_err_excess=_excess(ctx, combo, trial.target, chk.pos_err), max_dq_norm=max_dq,
                      max_dq_raw=found.max_dq_raw, min_manipulability=ctx.searcher(cfg).min_manipulability(found),
                      limit_violation=chk.limit_violation, error=note, q_answer=vector_cell(chk.q), **given,
-                     **_ground_truth(ctx, trial, chk, success), **_times(found.elapsed, found.iterations, floor_s))
+                     **_ground_truth(ctx, trial, chk, success), **_solution_set(ctx, trial, res, cfg),
+                     **_times(found.elapsed, found.iterations, floor_s))
 
 
 def run_point_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: float):
