@@ -824,13 +824,23 @@ def raw_solutions(G, pt, Rt, q0, kind, value, raw):
     limits and as the subproblems give them (angles not wrapped, duplicates kept), each with its
     branch label in the last column (see the module). A free joint takes q0's value. Returns the
     count."""
+    qc = np.empty(q0.shape[0])  # the solvers see a writable start, as in every other entry: one compile of each
+    for j in range(q0.shape[0]):
+        qc[j] = q0[j]
     if kind == ARM_UR:
-        n, _ = ur_raw(G, pt, Rt, q0, raw, 0)
+        n, _ = ur_raw(G, pt, Rt, qc, raw, _nothing(q0))
     elif kind == ARM_PANDA:
-        n, _ = panda_raw(G, pt, Rt, value, q0, raw, 0)
+        n, _ = panda_raw(G, pt, Rt, value, qc, raw, _nothing(q0))
     else:
-        n, _ = iiwa_raw(G, pt, Rt, value, q0, raw, 0)
+        n, _ = iiwa_raw(G, pt, Rt, value, qc, raw, _nothing(q0))
     return n
+
+
+@jit
+def _nothing(q):
+    """0 as a plain int64 (not the literal 0), for the arms' solvers' ``start``: called with the literal in
+    one place and with a running count in another, each would be compiled twice."""
+    return q.shape[0] - q.shape[0]
 
 
 @jit
@@ -852,10 +862,10 @@ def _kept(G, pt, Rt, q0, kind, clamp, value, samples, out):
     lo, hi = limits(G)
     ns = max(1, samples)
     raw = np.empty((8 * ns, dof))
-    nraw = 0
+    nraw = _nothing(q0)
     flags = 0
     if kind == ARM_UR:
-        nraw, flags = ur_raw(G, pt, Rt, q0, raw, 0)
+        nraw, flags = ur_raw(G, pt, Rt, q0, raw, nraw)
     elif kind == ARM_PANDA:
         if math.isnan(value):
             value = q0[6]
@@ -933,11 +943,11 @@ def nearest(G, pt, Rt, q0, kind, q_out):
         return -1
     raw = np.empty((8, dof))
     if kind == ARM_UR:
-        nraw, _ = ur_raw(G, pt, Rt, qc, raw, 0)
+        nraw, _ = ur_raw(G, pt, Rt, qc, raw, _nothing(q0))
     elif kind == ARM_PANDA:
-        nraw, _ = panda_raw(G, pt, Rt, qc[6], qc, raw, 0)
+        nraw, _ = panda_raw(G, pt, Rt, qc[6], qc, raw, _nothing(q0))
     else:
-        nraw, _ = iiwa_raw(G, pt, Rt, arm_angle(G, qc), qc, raw, 0)
+        nraw, _ = iiwa_raw(G, pt, Rt, arm_angle(G, qc), qc, raw, _nothing(q0))
     # _admit's rule without its order: the nearest of the solutions that have a representative within
     # the limits (each joint's representative nearest the start), found in one pass
     lo, hi = limits(G)
@@ -972,3 +982,56 @@ def nearest_many(G, PT, RT, Q0, kind, Q_out, counts):
     """:func:`nearest` for each row: target (PT[b], RT[b]), start Q0[b], into Q_out[b] and counts[b]."""
     for b in prange(PT.shape[0]):
         counts[b] = nearest(G, PT[b], RT[b], Q0[b], kind, Q_out[b])
+
+
+# --- the entry points, each compiled once -------------------------------------------------------
+# As in solvers._lmkernel: each entry point called from Python is compiled for one signature (inputs
+# read-only, which a writable array converts to; outputs writable) and then held to it, so that a
+# read-only array in one call and a writable one in the next do not compile the closed forms again.
+
+def _signatures():
+    from numba import types as t
+
+    f, i = t.float64, t.int64
+
+    def ro(nd, dt=f):
+        return t.Array(dt, nd, "C", readonly=True)
+
+    def rw(nd, dt=f):
+        return t.Array(dt, nd, "C")
+
+    return {
+        "solve_arm": (ro(1), ro(1), ro(2), rw(1), ro(1), rw(2), rw(2)),
+        "solutions": (ro(1), ro(1), ro(2), ro(1), ro(1), rw(2)),
+        "nearest": (ro(1), ro(1), ro(2), ro(1), i, rw(1)),
+        "raw_solutions": (ro(1), ro(1), ro(2), ro(1), i, f, rw(2)),
+        "fk_into": (ro(1), ro(1), rw(1), rw(2)),
+        "arm_angle": (ro(1), ro(1)),
+        "nearest_many": (ro(1), ro(2), ro(3), ro(2), i, rw(2), rw(1, i)),
+    }
+
+
+ENTRIES = ("solve_arm", "solutions", "nearest", "raw_solutions", "fk_into", "arm_angle", "nearest_many")
+
+
+def ready(names=ENTRIES) -> None:
+    """Compile (or load from numba's cache) each entry point in ``names`` for its one signature, and keep
+    it to that signature (a no-op for the interpreted twin, or an entry ready already)."""
+    if PURE:
+        return
+    sigs = _signatures()
+    for name in names:
+        fn = globals()[name]
+        if fn._can_compile:
+            fn.compile(sigs[name])
+            fn.disable_compile()
+
+
+def missing(names=ENTRIES) -> list[str]:
+    """The entry points in ``names`` that :func:`ready` would have to compile: neither compiled here nor in
+    numba's cache (empty for the interpreted twin)."""
+    if PURE:
+        return []
+    sigs = _signatures()
+    return [name for name in names if globals()[name]._can_compile
+            and globals()[name]._cache.load_overload(sigs[name], globals()[name].targetctx) is None]

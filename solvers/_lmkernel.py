@@ -779,3 +779,54 @@ def fk_jac_many(MF, MI, Q, P, RS, JS):
     tmp = np.empty(6 * MI[1] + 9)
     for b in range(Q.shape[0]):
         fk_jac(MF, MI, Q[b], P[b], RS[b], JS[b], True, tmp)
+
+
+# --- the entry points, each compiled once -------------------------------------------------------
+# A lazily compiled kernel gets a specialisation of its own for every combination of argument types
+# it sees, and an input array that is read-only in one call (a Pose's, a cached start) and writable in
+# another is another type: each would compile the whole solve again (tens of seconds). So each entry
+# point called from Python is compiled for one signature, its inputs typed read-only (a writable array
+# converts to read-only) and its outputs writable, and then held to it.
+
+def _signatures():
+    from numba import types as t
+
+    f, i = t.float64, t.int64
+
+    def ro(nd, dt=f):
+        return t.Array(dt, nd, "C", readonly=True)
+
+    def rw(nd, dt=f):
+        return t.Array(dt, nd, "C")
+
+    return {
+        "solve_single": (ro(1), ro(1, i), ro(1), ro(2), ro(1), ro(1), ro(2), ro(1), i, f, rw(1), rw(1), rw(2)),
+        "solve_many": (ro(1), ro(1, i), ro(2), ro(3), ro(2), ro(2), ro(3), ro(1), f, ro(1, i), rw(2), rw(2)),
+        "fk_jac_many": (ro(1), ro(1, i), ro(2), rw(2), rw(3), rw(3)),
+    }
+
+
+ENTRIES = ("solve_single", "solve_many", "fk_jac_many")
+
+
+def ready(names=ENTRIES) -> None:
+    """Compile (or load from numba's cache) each entry point in ``names`` for its one signature, and keep
+    it to that signature (a no-op for the interpreted twin, or an entry ready already)."""
+    if PURE:
+        return
+    sigs = _signatures()
+    for name in names:
+        fn = globals()[name]
+        if fn._can_compile:
+            fn.compile(sigs[name])
+            fn.disable_compile()
+
+
+def missing(names=ENTRIES) -> list[str]:
+    """The entry points in ``names`` that :func:`ready` would have to compile: neither compiled here nor in
+    numba's cache (empty for the interpreted twin)."""
+    if PURE:
+        return []
+    sigs = _signatures()
+    return [name for name in names if globals()[name]._can_compile
+            and globals()[name]._cache.load_overload(sigs[name], globals()[name].targetctx) is None]

@@ -125,6 +125,7 @@ def arm_of(kin) -> tuple[Arm | None, str]:
 
 _COUNTS = tuple(f"{m} solution(s)" for m in range(65))
 _F64 = np.dtype(np.float64)
+_UNIT_STRIDE = (8,)  # a contiguous float64 vector
 
 
 def _dead_ref():
@@ -224,6 +225,7 @@ class Analytic(Solver):
             raise InputError("solver 'analytic': backend 'numba' requested but numba is not available "
                              "(pip install numba, and unset IKBENCH_NO_NUMBA)")
         self._K = kernels("python" if self.backend == "python" else "auto")
+        self._ready = (False, False)  # solve's and solutions' kernels compiled (or loaded) on first use
         self._clamp = self.limits == "clamp"
         self._cfgs: dict[int, np.ndarray] = {}
         self._rows: dict[int, int] = {}  # rows of the solution buffer, per arm: 8 per sampled value
@@ -258,9 +260,16 @@ class Analytic(Solver):
         if arm is None:
             sols, _ = self._solve_geometry(PlanarGeometry.of(kin), target.p, None)
             return np.array(sols, dtype=float).reshape(len(sols), kin.dof)
+        if not self._ready[1]:
+            self._K.ready(("solutions",))
+            self._ready = (self._ready[0], True)
         cfg = self._cfg(arm)
         out = np.empty((self._rows[arm.kind], arm.dof))
-        m = self._K.solutions(arm.G, target.p, target.R, kin.home if q0 is None else q0, cfg, out)
+        if q0 is None:
+            q0 = kin.home
+        elif type(q0) is not np.ndarray or q0.dtype is not _F64 or q0.strides != _UNIT_STRIDE:
+            q0 = np.array(q0, dtype=float)  # the kernel takes a contiguous float64 q0, which it only reads
+        m = self._K.solutions(arm.G, target.p, target.R, q0, cfg, out)
         if m < 0:
             raise InputError(f"q0 must be finite, got {np.asarray(q0).tolist()}")
         return out[:m]
@@ -365,6 +374,9 @@ class Analytic(Solver):
                 np.clip(q0, arm.lo, arm.hi, out=q0)
             e0 = pose_errors(kin, target, q0)
             return self._result(q0, 0, e0, None, "timeout", "per-solve time budget exceeded", record, tol_pos, tol_rot)
+        if not self._ready[0]:
+            self._K.ready(("solve_arm",))
+            self._ready = (True, self._ready[1])
         cfg = self._cfgs.get(arm.kind)
         if cfg is None:
             cfg = self._cfg(arm)

@@ -109,8 +109,9 @@ def fk_mismatch(kin, G, count: int = 8, seed: int = 0) -> float:
     worst = 0.0
     p = np.empty(3)
     R = np.empty((3, 3))
+    K.ready(("fk_into",))
     for q in kin.robot.random_q(rng, count):
-        K.fk_into(G, q, p, R)
+        K.fk_into(G, np.ascontiguousarray(q), p, R)
         pm, Rm = kin.fk(q)
         worst = max(worst, float(np.max(np.abs(p - pm))), float(np.max(np.abs(R - Rm))))
     return worst
@@ -120,7 +121,9 @@ def fk(G, q) -> tuple[np.ndarray, np.ndarray]:
     """(p (3,) [m], R (3, 3)) of the packed geometry at q (the kernels' FK)."""
     p = np.empty(3)
     R = np.empty((3, 3))
-    kernels().fk_into(G, np.asarray(q, dtype=float), p, R)
+    K = kernels()
+    K.ready(("fk_into",))
+    K.fk_into(G, np.ascontiguousarray(q, dtype=float), p, R)
     return p, R
 
 

@@ -35,6 +35,7 @@ _EMPTY_HIST = np.empty((0, 3))
 _SEED_MASK = (1 << 63) - 1
 _NINFO = _lmkernel.NINFO
 _F64 = np.dtype(np.float64)
+_UNIT_STRIDE = (8,)  # a contiguous float64 vector
 
 
 def _dead_ref():
@@ -134,6 +135,8 @@ def chain_fk_jacobian(kin, Q, backend: str = "auto", shortcuts: bool = True):
 
     ``shortcuts=False`` packs the chain without the z-hinge shortcut (see :func:`pack_chain`).
     """
+    K = kernels(backend)
+    K.ready(("fk_jac_many",))
     pk = packed_for(kin) if shortcuts else pack_chain(kin.robot.chain(), kin.joint_limits, kin.task_rows,
                                                       kin.position_only, shortcuts=False)
     Q = np.ascontiguousarray(Q, dtype=float)
@@ -143,7 +146,7 @@ def chain_fk_jacobian(kin, Q, backend: str = "auto", shortcuts: bool = True):
     P = np.zeros((B, 3))
     R = np.zeros((B, 3, 3))
     J = np.zeros((B, 6, pk.dof))
-    kernels(backend).fk_jac_many(pk.MF, pk.MI, Q, P, R, J)
+    K.fk_jac_many(pk.MF, pk.MI, Q, P, R, J)
     return P, R, J
 
 
@@ -257,6 +260,7 @@ class FastLM(Solver):
         self._K = kernels(self.backend)
         self._AK = closed_form_kernels("python" if self._K.PURE else "auto") if self.seeded else None
         self.compiled = not self._K.PURE
+        self._ready = self._ready_batch = False  # the kernels compiled (or loaded from the cache) on first use
         cfg = np.zeros(self._K.NCFG)
         cfg[self._K.C_SEARCH_ITERS] = self.search_iters
         cfg[self._K.C_MAX_RESTARTS] = self.restarts
@@ -303,10 +307,12 @@ class FastLM(Solver):
               deadline_ns: int | None = None, starts=None) -> IKResult:
         # The whole solve is one compiled call of a few microseconds, so this wrapper is kept to what
         # the call needs: a cached chain and settings, the output arrays, and the result.
+        if not self._ready:
+            self._prepare_kernels()
         last = self._last_kin
         pk = last[1] if last[0]() is kin else self._pack(kin)
-        if type(q0) is not np.ndarray or q0.dtype is not _F64:
-            q0 = np.array(q0, dtype=float)
+        if type(q0) is not np.ndarray or q0.dtype is not _F64 or q0.strides != _UNIT_STRIDE:
+            q0 = np.array(q0, dtype=float)  # the kernel takes a contiguous float64 q0; one it only reads
         if q0.shape != (pk.dof,):
             raise InputError(f"q0 must have shape ({pk.dof},), got {np.shape(q0)}")
         cached = self._cfg_cache  # one attribute read: safe when threads share the solver
@@ -329,6 +335,16 @@ class FastLM(Solver):
         return IKResult.of(q, code == 0, it, pe, re, STATUSES[int(code)], hist[:it + 1] if record else None,
                            int(restarts))
 
+    def _prepare_kernels(self, batch: bool = False) -> None:
+        """Compile, or load from numba's cache, the kernels a solve (``batch``: solve_batch) calls, once."""
+        self._K.ready(("solve_many",) if batch else ("solve_single",))
+        if self._AK is not None:
+            self._AK.ready(("nearest_many",) if batch else ("nearest",))
+        if batch:
+            self._ready_batch = True
+        else:
+            self._ready = True
+
     def _pack(self, kin) -> Packed:
         pk = _PACKS.get(kin) or packed_for(kin)
         self._last_kin = (weakref.ref(kin), pk)
@@ -341,6 +357,8 @@ class FastLM(Solver):
         ``solve(kin, targets[b], Q0[b], ..., seed=seed + b, starts=starts[b])``, or ``seed=seed[b]`` when
         ``seed`` is (B,) integers (the harness passes each trial's own seed); ``starts`` (B, S, dof) or None.
         Returns a :class:`solvers.base.BatchResult`."""
+        if not self._ready_batch:
+            self._prepare_kernels(batch=True)
         pk = packed_for(kin)
         P, R = stack_targets(targets)
         B = P.shape[0]

@@ -199,7 +199,7 @@ def test_sweeps_return_the_family_of_solutions():
 @pytest.mark.parametrize("robot", ARMS)
 def test_unreachable_targets_are_unreachable_and_finite(robot):
     """Targets beyond the reach: status 'unreachable', 'target out of reach' in the message, no
-    solutions, q the start (clipped) and finite errors."""
+    solutions, and no answer of its own (answered False: q the start as a placeholder, errors NaN)."""
     kin = _kin(robot)
     for p in ([10.0, 3.0, 2.0], [0.0, 0.0, 2.5], [-1.5, 0.2, 0.1]):
         res = solvers.make("analytic").solve(kin, Pose(p), kin.home)
@@ -207,7 +207,7 @@ def test_unreachable_targets_are_unreachable_and_finite(robot):
         assert res.message.startswith("target out of reach")
         assert res.solutions is None
         np.testing.assert_array_equal(res.q, kin.home)
-        assert math.isfinite(res.pos_err) and math.isfinite(res.rot_err) and res.pos_err > 0.1
+        assert not res.answered and math.isnan(res.pos_err) and math.isnan(res.rot_err)
 
 
 def test_solutions_only_outside_the_limits_say_so():

@@ -403,7 +403,7 @@ def test_bench_reference_peer_lines_compile_line_batch_and_goals():
     assert cmp_["n"] == 12 and set(cmp_["lines"]) == {"lm-fast", "pyroki"}
     assert "pyroki: batched solve compiled in" in out
     goals = out.split("goals (")[1]
-    assert "lm-fast success >= trac-ik's at <= 1/10 of its median" in goals
+    assert "lm-fast (numerical) success >= trac-ik's (peer, numerical) at <= 1/10 of its median" in goals
     for peer in ("eaik", "ik-geo", "frankik"):
-        assert f"analytic.solutions faster than {peer} direct" in goals
+        assert f"analytic.solutions (analytic) faster than {peer} direct (peer, analytic)" in goals
     assert "batch of 12 (3 calls each): lm-fast " in goals and "; pyroki " in goals

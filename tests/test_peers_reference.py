@@ -410,7 +410,9 @@ def test_tracik_auto_epsilon_meets_the_strict_tolerance_and_its_default_does_not
     from solvers.peers.tracik_ik import auto_epsilon
 
     assert auto_epsilon(1e-5, 1e-4) == pytest.approx(1e-5 / math.sqrt(3))
-    auto, default = peer("trac-ik"), solvers.make("trac-ik", epsilon=1e-5)
+    # a generous timeout on both: the counts below are of accepted answers, which a loaded machine must
+    # not thin out by starving TRAC-IK's threads of the default 5 ms
+    auto, default = peer("trac-ik", timeout=0.05), solvers.make("trac-ik", epsilon=1e-5, timeout=0.05)
     misses = {"auto": 0, "default": 0}
     accepted = {"auto": 0, "default": 0}
     for name in ARMS:
@@ -436,8 +438,9 @@ def test_tracik_auto_epsilon_meets_the_strict_tolerance_and_its_default_does_not
 def test_tracik_keeps_answers_within_the_exact_limits():
     """TRAC-IK reads URDF limits into floats (2.8973 becomes 2.8973000049...); the adapter passes the robot's
     limits as doubles, so answers on a limit are within it to 1e-9. 100 Panda targets with a joint on a
-    limit, started there."""
-    s = peer("trac-ik")
+    limit, started there (a generous timeout: the property is the limits, and a loaded machine can starve
+    TRAC-IK's threads of the default 5 ms)."""
+    s = peer("trac-ik", timeout=0.1)
     kin = _kin("panda")
     lo, hi = kin.joint_limits[:, 0], kin.joint_limits[:, 1]
     rng = np.random.default_rng(16)
@@ -477,7 +480,9 @@ def test_tracik_solve_types_and_parameters():
     q = kin.robot.random_q(rng)
     target = Pose(*kin.fk(q))
     for kind in ("Speed", "Distance", "Manip1", "Manip2"):
-        res = peer("trac-ik", solve_type=kind, timeout=0.002).solve(kin, target, q + 0.05, seed=0)
+        # a generous timeout: Distance and the Manip modes use the whole of it, and a loaded machine
+        # must not turn a solve into a failure
+        res = peer("trac-ik", solve_type=kind, timeout=0.05).solve(kin, target, q + 0.05, seed=0)
         assert res.success, (kind, res.message)
     with pytest.raises(InputError, match="solve_type='Fast' is invalid; valid: Speed or Distance or Manip1 or Manip2"):
         solvers.make("trac-ik", solve_type="Fast")

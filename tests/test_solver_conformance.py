@@ -79,7 +79,10 @@ def test_output_is_finite_and_well_formed(name, robot):
         assert np.all(np.isfinite(res.q))
         assert res.status in solvers.STATUSES
         assert res.success == (res.status == "converged")
-        assert np.isfinite(res.pos_err) and np.isfinite(res.rot_err)
+        if res.answered:
+            assert np.isfinite(res.pos_err) and np.isfinite(res.rot_err)
+        else:  # no answer of its own (a closed form without a solution): NaN errors, never a success
+            assert not res.success and np.isnan(res.pos_err) and np.isnan(res.rot_err)
         if res.history is not None:
             assert res.history.shape == (res.iterations + 1, 3)
             assert np.all(np.isfinite(res.history))
@@ -115,14 +118,15 @@ def test_clamped_solver_keeps_the_limits(name, robot):
 
 @pytest.mark.parametrize("name,robot", PAIRS)
 def test_unreachable_target_is_never_a_success(name, robot):
-    """A target 10 m from the base is not reported as a success, and the returned q stays finite."""
+    """A target 10 m from the base is not reported as a success, and the returned q stays finite; its error
+    is large, or NaN for a closed form that says it has no answer."""
     kin = _kin(robot)
     target = Pose([10.0, 3.0, 0.0 if kin.position_only else 2.0], np.eye(3))
     res = solvers.make(name).solve(kin, target, kin.home, seed=0, max_iters=50)
     assert not res.success
     assert res.status != "converged"
     assert np.all(np.isfinite(res.q))
-    assert res.pos_err > 1.0
+    assert res.pos_err > 1.0 if res.answered else np.isnan(res.pos_err)
 
 
 # --- success-rate floors -------------------------------------------------------------------------

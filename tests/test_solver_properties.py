@@ -90,7 +90,10 @@ def test_any_solver_returns_finite_q_in_limits_and_no_false_success(problem, nam
     res = solver.solve(k, target, q0, max_iters=30, seed=seed)
     assert np.all(np.isfinite(res.q)) and res.q.shape == (k.dof,)
     assert res.status in solvers.STATUSES
-    assert math.isfinite(res.pos_err) and math.isfinite(res.rot_err)
+    if res.answered:
+        assert math.isfinite(res.pos_err) and math.isfinite(res.rot_err)
+    else:  # a closed form without a solution has no answer of its own: NaN errors, never a success
+        assert not res.success and math.isnan(res.pos_err) and math.isnan(res.rot_err)
     if _claims_limits(solver):
         assert k.within_limits(res.q)
     if kind == "unreachable":

@@ -173,6 +173,7 @@ def direct_lmfast(adapter, kin, target, q0, seed, max_iters, tol_pos=1e-4, tol_r
 
     pk = packed_for(kin)
     K, AK = adapter._K, adapter._AK if pk.kind >= 0 else None
+    adapter._prepare_kernels()
     cfg = adapter._cfg(tol_pos, tol_rot, max_iters)
     start = np.array(q0, dtype=float)
     S = _starts(starts, pk.dof)
@@ -199,6 +200,7 @@ def direct_analytic(adapter, kin, target, q0, seed, max_iters, tol_pos=1e-4, tol
     from solvers import _analytickernel as ak
 
     K, cfg = adapter._K, adapter._cfg(arm)
+    K.ready(("solve_arm",))
     G, pt, Rt = arm.G, target.p, target.R
     start = np.array(q0, dtype=float)  # the kernel clips it into the limits in place: the same start after
     out = np.empty((8 * max(1, int(cfg[ak.C_SAMPLES])), arm.dof))

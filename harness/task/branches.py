@@ -75,6 +75,7 @@ class BranchOracle:
         if arm is None:
             return
         self._K = kernels("auto")
+        self._K.ready(("solve_arm", "raw_solutions", "fk_into", "arm_angle"))
         self.dof = arm.dof
         self._raw = np.empty((8, arm.dof + 1))
         self._out = np.empty((8, arm.dof))

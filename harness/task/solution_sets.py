@@ -53,6 +53,7 @@ class SolutionTruth:
         self.kin = kin
         self.dof = robot.dof
         self._K = kernels("auto")
+        self._K.ready(("solutions", "arm_angle"))
         arm, _ = arm_of(kin)
         self._arm = arm
         self._q7 = None  # (geometry with the limits, kind) of the Panda-type closed form at q7
