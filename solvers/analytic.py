@@ -199,6 +199,7 @@ class Analytic(Solver):
     """
 
     name = "analytic"
+    kernels = ("analytic",)
     description = ("closed forms: 2-link planar arm (cosine rule); every solution of a pose for ur5e, panda "
                    "(q7 given or swept) and iiwa7 (arm angle given or swept)")
     family = "analytic"

@@ -236,6 +236,10 @@ class Solver:
     family: ClassVar[str] = ""
     PARAMS: ClassVar[dict[str, Param]] = {}
     peer: ClassVar[bool] = False
+    kernels: ClassVar[tuple[str, ...]] = ()
+    """The compiled kernel groups its solve calls (:data:`solvers.compiled.GROUPS`), which a run compiles,
+    or loads from numba's cache, before its first solve; ``batch_kernels`` those of ``solve_batch``."""
+    batch_kernels: ClassVar[tuple[str, ...]] = ()
     takes_starts: ClassVar[bool] = False
     """True when ``solve`` takes ``starts=S`` ((m, dof): search k >= 1 starts at S[k]; row 0 is q0's place)
     and runs its own restart loop over them, so that the harness can hand it every search of a target in

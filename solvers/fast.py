@@ -235,6 +235,8 @@ class FastLM(Solver):
     name = "lm-fast"
     family = "numerical"
     takes_starts = True
+    kernels = ("lm",)
+    batch_kernels = ("lm-batch",)
     description = ("compiled Levenberg-Marquardt (Sugihara damping, limits by active set and 2 pi wrap) with "
                    "seeded in-kernel restarts; numba, interpreted fallback")
     PARAMS = {
@@ -408,6 +410,8 @@ class AnalyticLM(FastLM):
 
     name = "analytic+lm"
     family = "hybrid"
+    kernels = ("lm", "analytic")
+    batch_kernels = ("lm-batch", "analytic-batch")
     description = ("the closed form's solution nearest q0 (ur5e, panda, iiwa7) polished by lm-fast's compiled "
                    "Levenberg-Marquardt, lm-fast's searches after it")
     seeded = True
@@ -418,29 +422,22 @@ class AnalyticLM(FastLM):
 
 
 def warmup(backend: str = "auto") -> dict:
-    """Compile (or load from numba's cache) every kernel the solver uses, and time it.
+    """Compile (or load from numba's cache) every kernel of lm-fast and the closed forms, the missing ones
+    side by side in processes of their own (:func:`solvers.compiled.prepare`), then load them here; and
+    time it.
 
-    Returns {"seconds": wall time of the first calls [s], "compiled": bool, "cache_hits": int,
-    "cache_misses": int, "cache_dir": where numba keeps its cache}. Numba writes the cache next to
-    solvers/_lmkernel.py, or, where that is read-only, in the user cache directory; NUMBA_CACHE_DIR
-    overrides both.
+    Returns {"seconds": wall time [s], "compiled": bool (numba in use), "built": the kernel groups that had
+    to be compiled (none when all were cached), "cache_dir": where numba keeps its cache}. Numba writes the
+    cache next to the kernel modules, or, where that is read-only, in the user cache directory;
+    NUMBA_CACHE_DIR overrides both.
     """
-    import robots
+    from . import compiled
+
     K = kernels(backend)
-    robot = robots.load("planar2")
-    kin = robot.kinematics()
-    solver = FastLM(backend=backend)
     t0 = time.perf_counter()
-    target = Pose(kin.fk(robot.home)[0], np.eye(3))
-    solver.solve(kin, target, robot.home, seed=0)
-    solver.solve_batch(kin, [target], robot.home[None], seed=0)
-    solver.solve(kin, target, robot.home, seed=0, starts=np.array([robot.home, robot.home]))
-    chain_fk_jacobian(kin, robot.home[None], backend)
-    seconds = time.perf_counter() - t0
-    hits = misses = 0
+    built: list[str] = []
     if not K.PURE:
-        for fn in (K.solve_single, K.solve_many, K.fk_jac_many):
-            hits += sum(fn.stats.cache_hits.values())
-            misses += sum(fn.stats.cache_misses.values())
-    return {"seconds": seconds, "compiled": not K.PURE, "cache_hits": hits, "cache_misses": misses,
+        built, _ = compiled.prepare(tuple(compiled.GROUPS))
+        compiled.ready_here(tuple(compiled.GROUPS))
+    return {"seconds": time.perf_counter() - t0, "compiled": not K.PURE, "built": built,
             "cache_dir": os.environ.get("NUMBA_CACHE_DIR") or str(Path(K.__file__).parent / "__pycache__")}

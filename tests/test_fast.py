@@ -279,10 +279,34 @@ def test_bad_input_raises_input_errors(kins):
 
 
 def test_warmup_reports_compile_and_cache():
-    """warmup() reports the first-call time and, compiled, numba's cache hits or misses for each kernel."""
+    """warmup() readies every kernel group, says which it had to compile, and after it none is missing."""
+    from solvers import compiled
+
     info = fast.warmup()
     assert info["compiled"] and info["seconds"] > 0.0
-    assert info["cache_hits"] + info["cache_misses"] >= 3
+    assert set(info["built"]) <= set(compiled.GROUPS)
+    assert compiled.missing(compiled.GROUPS) == []
+    assert not fast.kernels().solve_single._can_compile  # held to its one signature
+
+
+@pytest.mark.slow
+def test_a_cold_run_compiles_its_kernels_once_before_the_trials(tmp_path):
+    """With an empty numba cache, ikbench run compiles the kernels its solvers and ground truth call before
+    any trial, says so on one line with the time it took, and a second run compiles nothing."""
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    cmd = [sys.executable, "-m", "harness.cli", "run", "--robots", "ur5e", "--solvers", "lm-fast,dls",
+           "--suites", "reachable", "--n", "2", "--workers", "1", "--no-progress"]
+    first = subprocess.run(cmd + ["--out", str(tmp_path / "a")], env=env, capture_output=True, text=True,
+                           timeout=900)
+    assert first.returncode == 0, first.stderr
+    lines = [x for x in first.stderr.splitlines() if x.startswith("ikbench run: compil")]
+    assert lines[0] == "ikbench run: compiling the kernels of lm, analytic (first run only: numba caches them)"
+    assert lines[1].startswith("ikbench run: compiled in ") and lines[1].endswith(" s")
+    second = subprocess.run(cmd + ["--out", str(tmp_path / "b")], env=env, capture_output=True, text=True,
+                            timeout=900)
+    assert second.returncode == 0 and "ikbench run: compil" not in second.stderr, second.stderr
 
 
 ODD_ARM = """<mujoco model="odd">

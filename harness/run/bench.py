@@ -630,9 +630,9 @@ def run(robot_names, solver_names=None, out=None, **kw) -> dict:
       f"numpy {np.__version__})")
     p(f"start: {load_text()}")
     info = fast.warmup()
-    p(f"compiled kernels: {'numba' if info['compiled'] else 'interpreted fallback (numba absent)'}; first call "
-      f"{info['seconds']:.2f} s ({info['cache_hits']} cache hits, {info['cache_misses']} misses; cache in "
-      f"{info['cache_dir']}); batch threads {', '.join(map(str, thread_counts()))}")
+    built = f"compiled {', '.join(info['built'])}" if info["built"] else "every kernel loaded from the cache"
+    p(f"compiled kernels: {'numba' if info['compiled'] else 'interpreted fallback (numba absent)'}; {built} in "
+      f"{info['seconds']:.2f} s (cache in {info['cache_dir']}); batch threads {', '.join(map(str, thread_counts()))}")
     p(f"targets: suite reachable, random starts, seed {opts['seed']}; success = MuJoCo FK within "
       f"{opts['tol_pos']:g} m and {opts['tol_rot']:g} rad, inside the limits; every line up to {opts['searches']} "
       f"searches a target from the same seeded starts, at most {opts['max_iters']} iterations each, until one "

@@ -238,6 +238,8 @@ def _session(cfg, out: Path, resume: bool, progress: bool, executor, combos, met
     n_of = {c.index: cfg.n_for(c.suite) for c in combos}
     units = Units(combos, cfg, lambda index: journal.done(index, n_of[index]), cfg.workers)
     remaining = units.remaining
+    if remaining:
+        compile_kernels(cfg, combos)
     modules = sorted({cfg.solver(c.solver).cls().__module__ for c in combos} | set(load_plugins()))
     modules = [m for m in modules if m != "__main__"]
     bar = Progress(remaining, enabled=progress)
@@ -253,6 +255,36 @@ def _session(cfg, out: Path, resume: bool, progress: bool, executor, combos, met
     meta.end_session("complete")
     meta.write(meta_path)
     return remaining
+
+
+def kernel_groups(cfg: RunConfig, combos: list[Combo]) -> list[str]:
+    """The compiled kernel groups the run's solves call (:data:`solvers.compiled.GROUPS`): its solvers'
+    (``Solver.kernels``, ``batch_kernels`` with ``--batch``), and the closed forms' wherever a robot has one
+    (the ground truth of every trial there)."""
+    from solvers.analytic import ARMS
+
+    groups: list[str] = []
+    for label in dict.fromkeys(c.solver for c in combos):
+        cls = cfg.solver(label).cls()
+        groups += list(cls.kernels) + (list(cls.batch_kernels) if cfg.batch else [])
+    if any(cfg.robot(c.robot).load().name in ARMS or c.robot in ARMS for c in combos):
+        groups.append("analytic")
+    return list(dict.fromkeys(groups))
+
+
+def compile_kernels(cfg: RunConfig, combos: list[Combo]) -> None:
+    """Compile the run's kernels that numba has not cached yet before any trial, side by side in processes of
+    their own, with a line on stderr saying what the first run costs (nothing when all are cached)."""
+    from solvers import compiled
+
+    groups = kernel_groups(cfg, combos)
+    todo = compiled.missing(groups)
+    if not todo:
+        return
+    print(f"ikbench run: compiling the kernels of {', '.join(todo)} (first run only: numba caches them)",
+          file=sys.stderr, flush=True)
+    done, seconds = compiled.prepare(todo, processes=cfg.workers)
+    print(f"ikbench run: compiled in {seconds:.1f} s", file=sys.stderr, flush=True)
 
 
 def finalize(out: Path, cfg: RunConfig, combos: list[Combo], journal: Journal, hold: int = SORT_ROWS) -> None:
