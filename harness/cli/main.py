@@ -19,6 +19,7 @@ from robots.errors import IKBenchError
 
 from .. import _interrupted_at_start
 from ..reports import html, table
+from ..rundir.io import discard_pending
 from ..run.config import DEFAULT_ROBOTS, load_plugins
 from ..task import suites
 from . import bench, ci, plot, run
@@ -124,6 +125,7 @@ def main(argv=None) -> int:
             signal.signal(signal.SIGINT, signal.default_int_handler)
         return _main(argv)
     except KeyboardInterrupt:  # Ctrl-C outside a run (which says how to resume): no traceback
+        discard_pending()  # no temporary file of a write it stopped is left
         print("ikbench: interrupted", file=sys.stderr)
         return 130
 

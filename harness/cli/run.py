@@ -16,6 +16,7 @@ from robots.errors import InputError, RunError
 
 from ..reports import table
 from ..rundir import lock
+from ..rundir.io import discard_pending
 from ..rundir.meta import RunMeta
 from ..rundir.reader import not_a_run
 from ..run import config, run
@@ -306,6 +307,7 @@ def cmd_run(args) -> int:
     try:
         res = run(cfg, out, resume=args.resume is not None, progress=not args.no_progress)
     except KeyboardInterrupt:
+        discard_pending()
         if resumable(out):
             print(f"ikbench: interrupted; continue with: ikbench run --resume {out}", file=sys.stderr)
         else:

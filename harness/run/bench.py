@@ -54,7 +54,7 @@ from robots.errors import InputError
 from solvers import fast
 from solvers.base import stack_targets
 
-from ..rundir.io import AtomicWriter, csv_line
+from ..rundir.io import AtomicWriter, check_target, csv_line
 from ..rundir.stats import wilson
 from ..task import suites
 from ..task.check import Checker
@@ -349,6 +349,7 @@ def check_csv_path(path) -> Path:
     parent = p.parent if str(p.parent) else Path(".")
     if p.is_dir():
         raise InputError(f"--csv {path}: is a directory; give a file name")
+    check_target(p, f"--csv {path}")  # a device, a FIFO or a symbolic link is never replaced
     if not parent.is_dir():
         raise InputError(f"--csv {path}: the directory {parent} does not exist")
     if not os.access(parent, os.W_OK):

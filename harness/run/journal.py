@@ -10,7 +10,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ..rundir.io import AtomicWriter, csv_line
+from ..rundir.io import AtomicWriter, csv_line, open_append
 from ..rundir.schema import FRAME_COLUMNS, HISTORY_COLUMNS, TRIAL_COLUMNS
 from ..task import suites
 from ..task.paths import TRACK_BAND
@@ -177,7 +177,7 @@ class Journal:
             for (ci, k), lines in list(self.buf.items()):
                 if k != kind or not lines:
                     continue
-                with open(self.path(ci, k), "a", newline="") as f:
+                with open_append(self.path(ci, k)) as f:
                     f.write("".join(lines))
                 lines.clear()
         self.buf.clear()

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from robots.errors import RunError
 
-from .io import write_json
+from .io import check_target, write_json
 from .schema import TIME_COLUMNS
 
 STATUSES = ("running", "interrupted", "failed", "complete")
@@ -68,6 +68,7 @@ class RunMeta:
     def write_in_place(self, path: str | Path) -> None:
         """Overwrite ``path`` in place: when the disk is full, the blocks of the old file are the only room."""
         data = (json.dumps(self.data, indent=2, default=str) + "\n").encode()
+        check_target(path)
         with open(path, "r+b") as f:
             f.write(data)
             f.truncate()

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
+from ...rundir.io import open_append
 from ...rundir.meta import RunMeta
 from ...task import suites
 from ..config import WARMUP_LIMIT, RunConfig
@@ -66,7 +67,7 @@ class Session:
 
     def solver_output(self, text: str) -> None:
         """Append what a worker's solvers printed to :attr:`output_log`."""
-        with open(self.output_log, "a", encoding="utf-8", errors="replace") as f:
+        with open_append(self.output_log) as f:
             f.write(text)
 
     def calibrated(self, worker: int, floor_s: float) -> None:

@@ -19,6 +19,7 @@ from multiprocessing.connection import wait as mp_wait
 
 from robots.errors import RunError
 
+from ...rundir.io import append_fd
 from .. import messages as msg
 from ..config import RunConfig
 from ..plan import Combo
@@ -35,8 +36,8 @@ def _redirect_output(log_path: str | None) -> None:
     if not log_path:
         return
     try:
-        fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
-    except OSError:
+        fd = append_fd(log_path)  # a regular file, never a link or FIFO
+    except (OSError, ValueError):
         fd = os.open(os.devnull, os.O_WRONLY)
     for stream in (sys.stdout, sys.stderr):
         try:
