@@ -546,6 +546,55 @@ def test_a_second_run_into_a_directory_in_use_is_refused_and_a_stale_lock_taken_
     assert not (out / ".lock").exists()
 
 
+def test_a_run_started_while_another_connects_into_the_same_directory_is_refused(tmp_path, monkeypatch, capsys):
+    """A second run into the same --out, started and finished while the first is still connecting its executor
+    (a Dask run connects for seconds): the first holds the directory's lock from before it checks that the
+    directory is empty, so the second is refused in one line, and what is left is the first run's alone."""
+    from harness import cli
+    from harness.run import executors
+
+    out = tmp_path / "run"
+    other = {}
+    real = executors.make
+
+    def make(cfg):
+        other["run"] = ikbench(*SLOW[:-1], "--n", "2", "--out", out)  # a whole run, in a process of its own
+        return real(cfg)
+
+    monkeypatch.setattr(executors, "make", make)
+    assert cli.main([*RUN, "--seed", "7", "--out", str(out)]) == 0, capsys.readouterr().err
+    line = _one_line_error(other["run"])
+    assert line == (f"ikbench: error: --out {out}: in use by another ikbench run (pid {os.getpid()}); wait for it "
+                    f"to end or stop it (a lock whose process is gone is taken over)")
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["args"]["seed"] == 7 and len(meta["sessions"]) == 1 and meta["status"] == "complete"
+    assert {r["solver"] for r in csv.DictReader(open(out / "trials.csv"))} == {"dls"}
+    assert not (out / ".lock").exists()
+
+
+def test_a_lock_is_taken_before_resume_reads_run_json(tmp_path, monkeypatch):
+    """--resume reads run.json only once the directory's lock is held."""
+    from harness.cli import run as cli_run
+    from harness.rundir import lock
+
+    out = tmp_path / "r"
+    out.mkdir()
+    (out / "run.json").write_text("{}")
+    held = []
+    real = cli_run.RunMeta.read
+
+    def read(path):
+        held.append(lock.holder(out))
+        return real(path)
+
+    monkeypatch.setattr(cli_run.RunMeta, "read", staticmethod(read))
+    from harness import cli
+
+    assert cli.main(["run", "--resume", str(out)]) == 2
+    assert held and held[0] == f"pid {os.getpid()}"
+    assert sorted(p.name for p in out.iterdir()) == ["run.json"]
+
+
 def test_sigterm_during_the_final_write_is_an_interruption_and_tmp_files_are_cleaned(tmp_path):
     """SIGTERM while trials.csv is being written: exit 130 with the resume command, run.json "interrupted",
     no temporary file; temporary files a SIGKILL left are removed by the next resume."""

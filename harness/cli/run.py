@@ -93,23 +93,18 @@ def add_subcommand(sub) -> None:
 
 
 def check_out(out: Path) -> None:
-    """RunError unless ``out`` can become a new run directory; writes nothing."""
+    """RunError when ``out`` cannot become a run directory, as far as can be told without its lock (it is a
+    file, or it cannot be made); writes nothing. Whether it already holds a run is decided under the lock
+    (:func:`harness.run.loop.check_new`)."""
     if out.exists():
         if not out.is_dir():
             raise RunError(f"--out {out}: exists and is not a directory")
-        if lock.holder(out) is not None:
-            raise lock.in_use(out, "--out")
-        if (out / "run.json").exists():
-            raise RunError(f"--out {out}: already holds a run; continue it with --resume {out} or choose another --out")
-        if any(p.name != lock.LOCK for p in out.iterdir()):  # a stale lock alone is an empty directory
-            raise RunError(f"--out {out}: exists and is not empty")
-        probe_dir = out
-    else:
-        probe_dir = out.parent
-        while not probe_dir.exists():
-            probe_dir = probe_dir.parent
-        if not probe_dir.is_dir():
-            raise RunError(f"--out {out}: not writable ({probe_dir} is not a directory)")
+        return
+    probe_dir = out.parent
+    while not probe_dir.exists():
+        probe_dir = probe_dir.parent
+    if not probe_dir.is_dir():
+        raise RunError(f"--out {out}: not writable ({probe_dir} is not a directory)")
     try:
         probe = tempfile.mkdtemp(prefix=".ikbench-probe-", dir=probe_dir)
         os.rmdir(probe)
@@ -242,8 +237,6 @@ def resume_config(args):
     meta_path = out / "run.json"
     if not meta_path.is_file():
         raise not_a_run(out, "has no run.json", "--resume")
-    if lock.holder(out) is not None:
-        raise lock.in_use(out, "--resume")
     try:
         meta = RunMeta.read(meta_path)
         cfg_d = dict(meta.data["args"])
@@ -298,11 +291,23 @@ def resume_advice(out: Path) -> str:
 
 
 def cmd_run(args) -> int:
+    """``ikbench run``: the directory's lock is taken before anything in it is read (its run.json on resume,
+    whether it is empty) and held until the report is printed."""
     if args.resume is not None:
-        cfg, out = resume_config(args)
-    else:
-        cfg, out = run_config(args)
-        check_out(out)
+        _check_text_options(args)
+        out = Path(args.resume)
+        if not out.is_dir():
+            raise not_a_run(out, "has no run.json", "--resume")
+        with lock.RunLock(out, "--resume", create=False):
+            cfg, out = resume_config(args)
+            return _run(args, cfg, out)
+    cfg, out = run_config(args)
+    check_out(out)
+    with lock.RunLock(out, "--out"):
+        return _run(args, cfg, out)
+
+
+def _run(args, cfg, out: Path) -> int:
     t0 = time.monotonic()
     try:
         res = run(cfg, out, resume=args.resume is not None, progress=not args.no_progress)

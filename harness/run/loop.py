@@ -42,10 +42,10 @@ from pathlib import Path
 
 from robots.errors import RunError
 
-from ..rundir.io import AtomicWriter, NoFile, fmt, remove_stale_tmp
-from ..rundir.lock import RunLock
+from ..rundir.io import AtomicWriter, NoFile, discard_pending, fmt, remove_stale_tmp
+from ..rundir.lock import LOCK, RunLock
 from ..rundir.meta import RunMeta
-from ..rundir.schema import FRAME_COLUMNS, HISTORY_COLUMNS, SUMMARY_COLUMNS, TRIAL_COLUMNS
+from ..rundir.schema import FRAME_COLUMNS, HISTORY_COLUMNS, RUN_JSON, SUMMARY_COLUMNS, TRIAL_COLUMNS
 from ..rundir.stats import Summary
 from ..task import suites
 from . import executors
@@ -106,15 +106,40 @@ def _term_to_interrupt(signum, frame):
 def run(cfg: RunConfig, out, *, resume: bool = False, progress: bool = True) -> RunOutcome:
     """Run (or, with ``resume``, continue) the benchmark into directory ``out``.
 
+    The directory's lock (:class:`~harness.rundir.lock.RunLock`) is taken first and held to the end:
+    whether ``out`` already holds a run is decided under it, so two runs started together into one
+    directory cannot both pass that check.
+
     Raises:
-        RunError: ``out`` is already a run (without ``resume``), or its plan differs on resume;
-            with ``executor="dask"``, the scheduler cannot be reached (before anything is written).
+        RunError: ``out`` is in use by another run, already holds a run (without ``resume``) or is not
+            empty, or its plan differs on resume; with ``executor="dask"``, the scheduler cannot be
+            reached (before anything is written).
     """
-    executor = executors.make(cfg)  # a Dask executor connects (or starts its LocalCluster) now
-    try:
-        return _run(cfg, Path(out), resume, progress, executor)
-    finally:
-        executor.close()
+    out = Path(out)
+    with RunLock(out, "--resume" if resume else "--out", create=not resume):
+        if resume:
+            check_model_files(out)
+        else:
+            check_new(out)
+        load_plugins()
+        combos, skipped = plan(cfg)
+        if not combos:
+            raise RunError("nothing to run: every solver was skipped on every robot ("
+                           + "; ".join(f"{s['solver']} on {s['robot']}: {s['reason']}" for s in skipped) + ")")
+        executor = executors.make(cfg)  # a Dask executor connects (or starts its LocalCluster) now
+        try:
+            return _locked_run(cfg, out, resume, progress, executor, combos, skipped)
+        finally:
+            executor.close()
+
+
+def check_new(out: Path) -> None:
+    """RunError unless ``out`` (whose lock this process holds) can become a new run directory: empty but for
+    its lock."""
+    if (out / RUN_JSON).exists():
+        raise RunError(f"--out {out}: already holds a run; continue it with --resume {out} or choose another --out")
+    if any(p.name != LOCK for p in out.iterdir()):
+        raise RunError(f"--out {out}: exists and is not empty")
 
 
 def robots_record(cfg: RunConfig) -> dict:
@@ -161,18 +186,6 @@ def check_model_files(out: Path) -> None:
         raise RunError(f"cannot resume {out}: {changed[0]}; its trials would not be comparable")
 
 
-def _run(cfg: RunConfig, out: Path, resume: bool, progress: bool, executor) -> RunOutcome:
-    if resume:
-        check_model_files(out)
-    load_plugins()
-    combos, skipped = plan(cfg)
-    if not combos:
-        raise RunError("nothing to run: every solver was skipped on every robot ("
-                       + "; ".join(f"{s['solver']} on {s['robot']}: {s['reason']}" for s in skipped) + ")")
-    with RunLock(out, "--resume" if resume else "--out"):
-        return _locked_run(cfg, out, resume, progress, executor, combos, skipped)
-
-
 def _locked_run(cfg, out: Path, resume: bool, progress: bool, executor, combos, skipped) -> RunOutcome:
     meta_path = out / "run.json"
     for d in (out, out / JOURNAL):  # what an atomic write killed with SIGKILL left behind
@@ -187,11 +200,12 @@ def _locked_run(cfg, out: Path, resume: bool, progress: bool, executor, combos, 
     try:
         remaining = _session(cfg, out, resume, progress, executor, combos, meta, meta_path)
     except KeyboardInterrupt:
+        discard_pending()
         _end(meta, meta_path, "interrupted")
         raise
     except BaseException as e:  # a full disk, a lost scheduler, no memory: run.json says so, with the reason
-        _end(meta, meta_path, "failed", f"{type(e).__name__}: {one_line(e)}" if not isinstance(e, RunError)
-             else one_line(e))
+        discard_pending()
+        _end(meta, meta_path, "failed", one_line(e) if not isinstance(e, RunError) else " ".join(str(e).split()))
         raise
     finally:
         if old_term is not None:
