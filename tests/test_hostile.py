@@ -149,6 +149,115 @@ def test_garbage_journal_lines_are_dropped_with_a_note(tmp_path, reference, caps
     assert "note: dropped 4 journal line(s) of planar2 dls reachable" in capsys.readouterr().err
 
 
+def _set(**cells):
+    def edit(row):
+        for c, v in cells.items():
+            row[rundir.TRIAL_COLUMNS.index(c)] = v
+    return edit
+
+
+@pytest.mark.parametrize("edit,why", [
+    (_set(rot_err="3.0"), "success=1 with rot_err=3.0 above 0.001"),
+    (_set(pos_err="0.5"), "success=1 with pos_err=0.5 above 0.0001"),
+    (_set(limit_violation="0.5"), "success=1 with limit_violation=0.5 (q outside the joint limits)"),
+    (_set(pose_ok="0"), "success=1 with pose_ok=0"),
+    (_set(error="solver crashed"), "success=1 with an error ('solver crashed')"),
+    (_set(pose_ok="banana"), "pose_ok='banana' is not 0 or 1"),
+    (_set(time_s="-0.001"), "time_s='-0.001' is negative"),
+    (_set(time_s="inf"), "time_s='inf' is not a finite number"),
+    (_set(time_norm="nan"), "time_norm='nan' is not a finite number"),
+    (_set(iterations="-3"), "iterations='-3' is negative"),
+    (_set(iterations="2.5"), "iterations='2.5' is not an integer"),
+    (_set(searches="abc"), "searches='abc' is not an integer"),
+    (_set(status="tracked"), "status='tracked' is not a status of suite reachable"),
+    (_set(steps="40"), "steps is given on the point suite reachable"),
+    (_set(time_per_iter_s="1.0"), "time_per_iter_s=1.0 above time_s="),
+])
+def test_a_self_contradictory_journal_row_is_dropped_and_its_trial_runs_again(tmp_path, reference, capsys, edit,
+                                                                              why):
+    """A success that is not one (out of tolerance, outside the limits, pose_ok=0, with an error text), a flag
+    that is not 0/1, a negative or infinite time, a negative or fractional count, a status of another suite:
+    the row as a whole is checked, dropped with the reason, and its trial runs again, so trials.csv and
+    summary.csv are the uninterrupted run's."""
+    out = _as_journal(reference, tmp_path / "j")
+    p = out / journal.JOURNAL / "c00000.trials.csv"
+    rows = [next(csv.reader([x])) for x in p.read_text().splitlines()]
+    assert rows[1][rundir.TRIAL_COLUMNS.index("success")] == "1"
+    edit(rows[1])
+    p.write_text("".join(journal.csv_line(r) for r in rows))
+    res = loop.run(CFG, out, resume=True, progress=False)
+    assert res.trials == 1
+    _assert_like(out, reference)
+    assert _rows(out / "summary.csv", rundir.SUMMARY_TIME_COLUMNS) == _rows(reference / "summary.csv",
+                                                                           rundir.SUMMARY_TIME_COLUMNS)
+    err = capsys.readouterr().err
+    assert f"note: dropped 1 journal line(s) of planar2 dls reachable (trial 1: {why}" in err, err
+
+
+@pytest.fixture(scope="module")
+def varied_run(tmp_path_factory):
+    """A run whose rows are of every kind the harness writes: successes, failures, errors, timeouts, lies,
+    limits, garbage, unreachable targets, a trajectory and sim episodes."""
+    import faulty_solvers
+
+    faulty_solvers.install()
+    try:
+        cfg = config.RunConfig(robots=(ROBOT, "planar3"), solvers=("dls", "fault-raise", "fault-nan", "fault-overrun",
+                                                                   "fault-lie", "fault-limits", "fault-garbage"),
+                               suites=("reachable", "near-singular", "unreachable", "trajectory", "sim-reach",
+                                       "sim-path"), n=6, sim_n=2, sim="kinematic", seed=1, timeout=0.2, workers=2)
+        out = tmp_path_factory.mktemp("varied") / "run"
+        loop.run(cfg, out, progress=False)
+    finally:
+        faulty_solvers.uninstall()
+    return cfg, out
+
+
+def test_every_row_the_harness_writes_passes_the_journal_check(varied_run):
+    """The check drops only what the harness never writes: every row of a varied run passes it, so a resume
+    reruns nothing that was right."""
+    from harness.rundir import cells
+
+    cfg, out = varied_run
+    rows = list(csv.reader(open(out / "trials.csv")))[1:]
+    kinds = {(r[2], r[7], r[5]) for r in rows}
+    assert {"error", "timeout", "converged", "tracked"} <= {k[1] for k in kinds}, kinds
+    for r in rows:
+        assert journal.trial_row_problem(r, (r[0], r[1], r[2]), cfg.seed, cfg.n_for(r[2]), cfg.tol_pos,
+                                         cfg.tol_rot) == "", r
+    for name, cols, decl in (("histories.csv", rundir.HISTORY_COLUMNS, cells.HISTORY_CELLS),
+                             ("frames.csv", rundir.FRAME_COLUMNS, cells.FRAME_CELLS)):
+        for r in list(csv.reader(open(out / name)))[1:]:
+            cells.parse_row(decl, cols, r)
+    for r in list(csv.reader(open(out / "summary.csv")))[1:]:
+        assert cells.summary_row_problem(r) == "", r
+
+
+def test_every_column_has_a_declaration():
+    """A column named in the schema is checked from the moment it is declared: none is left out."""
+    from harness.rundir import cells
+
+    assert list(cells.TRIAL_CELLS) == list(rundir.TRIAL_COLUMNS)
+    assert set(cells.SUMMARY_CELLS) == set(rundir.SUMMARY_COLUMNS)
+    assert set(cells.FRAME_CELLS) == set(rundir.FRAME_COLUMNS)
+    assert set(cells.HISTORY_CELLS) == set(rundir.HISTORY_COLUMNS)
+    with pytest.raises(RuntimeError, match="columns without a declaration: \\['new_col'\\]"):
+        cells._check_declared(rundir.TRIAL_COLUMNS + ("new_col",), cells.TRIAL_CELLS, "trials.csv")
+
+
+def test_a_vector_cell_is_checked_number_by_number():
+    """A cell of space-separated floats (a configuration, a pose): its count, each number, its range."""
+    from harness.rundir.cells import Cell, CellError
+
+    q = Cell("floats", lo=-10, hi=10, size=3)
+    assert q.parse("q", "0.5 -1.0 2.25") == (0.5, -1.0, 2.25)
+    for text, why in (("0.5 1.0", "has 2 numbers, expected 3"), ("0.5 x 1", "'x' is not a number"),
+                      ("0.5 nan 1", "'nan' is not a finite number"), ("0.5 11 1", "'11' is above 10"),
+                      ("0.5  1", "'' is not a number")):
+        with pytest.raises(CellError, match=why):
+            q.parse("q", text)
+
+
 def test_units_hold_no_per_trial_state(tmp_path):
     """n = 10^9: making and handing out units allocates a few kilobytes, not bytes per trial; so does an
     empty journal's done set, and a resumed one's is a bit per trial."""
@@ -422,13 +531,25 @@ def _summary_edit(kind):
             rows[1][h.index("success_rate")] = "zz"
         elif kind == "short":
             rows[1] = rows[1][:5]
-        else:
+        elif kind == "ci":
             rows[1][h.index("success_ci_low")] = ""
+        elif kind == "inf":
+            rows[1][h.index("success_rate")] = "inf"
+        elif kind == "7.5":
+            rows[1][h.index("success_rate")] = "7.5"
+        elif kind == "n":
+            rows[1][h.index("n")] = "-5"
+        elif kind == "outside":
+            rows[1][h.index("success_rate")] = "0.01"
     return edit
 
 
 @pytest.mark.parametrize("kind,text", [("zz", "success_rate='zz' is not a number"), ("short", f"5 cells, expected {len(rundir.SUMMARY_COLUMNS)}"),
-                                       ("ci", "has no success_ci_low")])
+                                       ("ci", "has no success_ci_low"),
+                                       ("inf", "line 2: success_rate='inf' is not a finite number"),
+                                       ("7.5", "line 2: success_rate='7.5' is above 1"),
+                                       ("n", "line 2: n='-5' is below 1"),
+                                       ("outside", "line 2: success_rate=0.01 is outside its interval")])
 def test_a_corrupt_summary_is_one_line_for_report_html_and_plot(tmp_path, reference, kind, text):
     d = tmp_path / kind
     shutil.copytree(reference, d)
@@ -437,6 +558,18 @@ def test_a_corrupt_summary_is_one_line_for_report_html_and_plot(tmp_path, refere
     for cmd in commands:
         assert text in _one_line_error(ikbench(*cmd, d)), cmd
     assert not [p for p in d.iterdir() if p.suffix in (".png", ".html")]
+
+
+def test_a_row_with_a_cell_too_many_is_counted_right(tmp_path, reference):
+    """A trials.csv row of one cell more than the header: the message counts the cells there are."""
+    d = tmp_path / "extra"
+    shutil.copytree(reference, d)
+    _edit_csv(d / "trials.csv", lambda h, rows: rows[1].append("x"))
+    from robots.errors import RunError
+
+    with pytest.raises(RunError, match=f"line 2: {len(rundir.TRIAL_COLUMNS) + 1} cells where {len(rundir.TRIAL_COLUMNS)} "
+                             f"are expected"):
+        rundir.RunDir.open(d).trial_times()
 
 
 class _Tmpfs:

@@ -10,10 +10,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from ..rundir import cells
+from ..rundir.cells import FRAME_CELLS, HISTORY_CELLS, CellError, parse_row
 from ..rundir.io import AtomicWriter, csv_line, open_append
 from ..rundir.schema import FRAME_COLUMNS, HISTORY_COLUMNS, TRIAL_COLUMNS
 from ..task import suites
-from ..task.paths import TRACK_BAND
 
 JOURNAL = ".journal"
 FLUSH_EVERY = 0.5  # [s] journal flush period
@@ -21,12 +22,6 @@ SORT_ROWS = 20_000  # trial rows sorted in memory at the end; a combination with
 MERGE_FAN_IN = 16  # sorted runs merged at once
 NTRIAL = len(TRIAL_COLUMNS)
 JOURNAL_TRIAL_CELLS = NTRIAL + 2  # a journal trial line: the trials.csv row, then its history and frame row counts
-ROW_STATUSES = ("converged", "max_iters", "singular", "unreachable", "error", "timeout",
-                "max_steps", "tracked", "off_band")  # the last three: sim episodes
-_INT_CELLS = ("iterations", "branch", "steps", "vel_limit_hits", "flips")
-_FLOAT_CELLS = ("pos_err", "rot_err", "time_s", "time_per_iter_s", "time_norm", "max_dq_norm",
-                "min_manipulability", "limit_violation", "seed_gap", "sim_time_s", "track_err_max", "track_err_rms",
-                "qd_demand_peak", "qd_peak", "jerk_rms", "step_time_p50_s", "step_time_p99_s")
 
 
 class Done:
@@ -85,12 +80,13 @@ def _int(s: str, lo: int, hi: int) -> int | None:
     return v if lo <= v < hi else None
 
 
-def _step_rows(rows_ok, key: tuple[str, str, str], ncols: int, limit: int) -> tuple[dict, list[str]]:
+def _step_rows(rows_ok, key: tuple[str, str, str], kind: str, limit: int) -> tuple[dict, list[str]]:
     """Valid history or frame rows: trial -> {step: row}; and the reasons of the dropped ones."""
+    columns, cells = (HISTORY_COLUMNS, HISTORY_CELLS) if kind == "hist" else (FRAME_COLUMNS, FRAME_CELLS)
     out: dict[int, dict[int, list[str]]] = {}
     why: list[str] = []
     for row, ok in rows_ok:
-        if not ok or row is None or len(row) != ncols or tuple(row[:3]) != key:
+        if not ok or row is None or len(row) != len(columns) or tuple(row[:3]) != key:
             why.append("malformed line")
             continue
         t, k = _int(row[3], 0, limit), _int(row[4], 0, 1 << 62)
@@ -98,16 +94,20 @@ def _step_rows(rows_ok, key: tuple[str, str, str], ncols: int, limit: int) -> tu
             why.append(f"trial {row[3]!r} or step {row[4]!r} out of range")
             continue
         try:
-            [float(v) for v in row[5:] if v != ""]  # an empty cell: no value (a frame without a branch, the sim columns off the sim suites)
-        except ValueError:
-            why.append(f"trial {t}: a value is not a number")
+            parse_row(cells, columns, row)
+        except CellError as e:
+            why.append(f"trial {t}: {e}")
             continue
         out.setdefault(t, {}).setdefault(k, row)
     return out, why
 
 
-def trial_row_problem(row: list[str], key: tuple[str, str, str], seed: int, n: int, tol_pos: float) -> str:
-    """Why a journal trial row (without the counts) is not the trial it claims to be; "" when it is."""
+def trial_row_problem(row: list[str], key: tuple[str, str, str], seed: int, n: int, tol_pos: float,
+                      tol_rot: float = math.inf) -> str:
+    """Why a journal trial row (without the counts) is not the trial it claims to be; "" when it is: it names
+    its combination, its index is in range, its seed is the trial's, and the row as a whole is one the
+    harness writes (:func:`harness.rundir.cells.trial_row_problem`: every cell by its column's declaration,
+    and what the cells say together)."""
     if len(row) != NTRIAL:
         return f"{len(row)} cells, expected {NTRIAL}"
     v = dict(zip(TRIAL_COLUMNS, row))
@@ -119,24 +119,8 @@ def trial_row_problem(row: list[str], key: tuple[str, str, str], seed: int, n: i
     want = suites.trial_seed(seed, key[0], key[2], idx)
     if v["seed"] != str(want):
         return f"trial {idx}: seed={v['seed']!r} is not the trial's seed {want}"
-    if v["success"] not in ("0", "1"):
-        return f"trial {idx}: success={v['success']!r} is not 0 or 1"
-    if v["status"] not in ROW_STATUSES:
-        return f"trial {idx}: status={v['status']!r} is not one of {', '.join(ROW_STATUSES)}"
-    for c in _INT_CELLS + _FLOAT_CELLS:
-        s = v[c]
-        if s == "":
-            continue
-        try:
-            int(s) if c in _INT_CELLS else float(s)
-        except ValueError:
-            return f"trial {idx}: {c}={s!r} is not a number"
-    if v["success"] == "1":
-        pos = float(v["pos_err"]) if v["pos_err"] else math.nan
-        bound = TRACK_BAND[0] if suites.is_timed_path(key[2]) else tol_pos  # a path succeeds inside its band
-        if not pos <= bound:
-            return f"trial {idx}: success=1 with pos_err={v['pos_err']!r} above {bound:g}"
-    return ""
+    why = cells.trial_row_problem(row, cells.RowContext(key[2], tol_pos, tol_rot))
+    return f"trial {idx}: {why}" if why else ""
 
 
 class Journal:
@@ -209,10 +193,9 @@ class Journal:
             drops: list[str] = []
             steps = {}
             n = cfg.n_for(c.suite)
-            for kind, ncols, limit in (("hist", len(HISTORY_COLUMNS), min(n, cfg.history_trials)),
-                                       ("frames", len(FRAME_COLUMNS), n)):
+            for kind, limit in (("hist", min(n, cfg.history_trials)), ("frames", n)):
                 rows = _decoded_rows(paths[kind]) if paths[kind].exists() else iter(())
-                steps[kind], why = _step_rows(rows, c.key, ncols, limit)
+                steps[kind], why = _step_rows(rows, c.key, kind, limit)
                 drops += why
             done = Done(n)
             kept = {"hist": [], "frames": []}
@@ -244,7 +227,7 @@ class Journal:
             return "a line that is not valid UTF-8 CSV"
         if len(row) != JOURNAL_TRIAL_CELLS:
             return f"a line of {len(row)} cells, expected {JOURNAL_TRIAL_CELLS}"
-        why = trial_row_problem(row[:NTRIAL], c.key, cfg.seed, cfg.n_for(c.suite), cfg.tol_pos)
+        why = trial_row_problem(row[:NTRIAL], c.key, cfg.seed, cfg.n_for(c.suite), cfg.tol_pos, cfg.tol_rot)
         if why:
             return why
         idx = int(row[3])

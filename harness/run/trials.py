@@ -102,6 +102,10 @@ def _verdict(chk, cfg: RunConfig) -> tuple[bool, bool]:
 
 
 def _note(res, chk, success: bool, pose_ok: bool) -> str:
+    """The error text of a point trial: empty on a success (whatever the solver's status said: the re-check
+    decides), else why it failed."""
+    if success:
+        return ""
     if res.status in ("error", "timeout"):
         return res.message or res.status
     if pose_ok and not success:
@@ -269,7 +273,8 @@ def run_trajectory_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floo
         q = chk.q.copy()
     row = trial_row(combo, trial, success=ok, pose_ok=pose_all, status=status, iterations=iters,
                     searches=len(trial.targets), pos_err=pos_max, rot_err=rot_max, max_dq_norm=step_max,
-                    max_dq_raw=raw_max, min_manipulability=manip_min, limit_violation=viol_max, error=note,
+                    max_dq_raw=raw_max, min_manipulability=manip_min, limit_violation=viol_max,
+                    error="" if ok else note,
                     **_times(total, iters, floor_s))
     return row, [], frows
 

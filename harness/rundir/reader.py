@@ -14,6 +14,7 @@ from pathlib import Path
 
 from robots.errors import RunError
 
+from .cells import summary_row_problem
 from .meta import RunMeta
 from .schema import (FRAME_COLUMNS, FRAMES, HISTORIES, HISTORY_COLUMNS, NUMERIC_SUMMARY_COLUMNS, RUN_FILES,
                      RUN_JSON, SUMMARY, SUMMARY_COLUMNS, TRIAL_COLUMNS, TRIALS)
@@ -145,13 +146,21 @@ class RunDir:
         return rows
 
     def check_summary(self) -> None:
-        """RunError in one line unless summary.csv parses and every row has its count and success
-        interval (a run always writes them; an empty one is a cut or edited file)."""
+        """RunError in one line unless summary.csv parses, every row has its count and success interval (a run
+        always writes them; an empty one is a cut or edited file), and every row is one a run writes
+        (:func:`harness.rundir.cells.summary_row_problem`: a count of at least 1, rates in [0, 1] inside their
+        interval, and so on)."""
         for key, values in self.summary_values().items():
             empty = [c for c in SUMMARY_ALWAYS if values[c] is None]
             if empty:
                 raise RunError(f"{self._where(self.summary_path)}: {'/'.join(key)} has no {', '.join(empty)} "
                                f"(an empty or nan cell; a run always writes it)")
+        f = self.summary_path
+        with open(f, newline="") as fh:
+            for lineno, cells in enumerate(list(csv.reader(fh))[1:], start=2):
+                why = summary_row_problem(cells) if cells else ""
+                if why:
+                    raise RunError(f"{self._where(f)} line {lineno}: {why}")
 
     # --- trials.csv --------------------------------------------------------------------------
 
@@ -176,7 +185,8 @@ class RunDir:
                     raise RunError(f"{self._where(f)}: columns do not match trials.csv: missing {', '.join(missing)}")
                 for lineno, r in enumerate(reader, start=2):
                     if None in r or any(v is None for v in r.values()):
-                        raise RunError(f"{self._where(f)} line {lineno}: {len(r) - (None in r)} cells where "
+                        have = sum(v is not None for k, v in r.items() if k is not None) + len(r.get(None) or ())
+                        raise RunError(f"{self._where(f)} line {lineno}: {have} cells where "
                                        f"{len(reader.fieldnames)} are expected (a cut or edited file)")
                     if counts is not None:
                         k = (r["robot"], r["solver"], r["suite"])

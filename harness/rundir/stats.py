@@ -23,7 +23,7 @@ def wilson(k: int, n: int, z: float = WILSON_Z) -> tuple[float, float]:
     den = 1.0 + z * z / n
     mid = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return max(0.0, mid - half), min(1.0, mid + half)
+    return max(0.0, min(p, mid - half)), min(1.0, max(p, mid + half))  # k = 0 gives 0 exactly, not 3e-17
 
 
 def newcombe_drop_interval(p_b: float, lo_b: float, hi_b: float,
