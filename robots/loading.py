@@ -416,6 +416,56 @@ def _lock_off_chain(spec: mujoco.MjSpec, site_body, path: Path, notes: list[str]
     return locked
 
 
+def _urdf_ranges(root) -> dict[str, tuple[str, float, float]]:
+    """joint name -> (type, lower, upper) of the revolute and prismatic joints of a URDF (absent: 0, the
+    URDF's default)."""
+    out = {}
+    if root is None:
+        return out
+    for j in root.iter("joint"):
+        kind, name = j.get("type"), j.get("name")
+        if kind not in ("revolute", "prismatic") or name is None:
+            continue
+        lim = j.find("limit")
+        try:
+            lo = float(lim.get("lower", "0")) if lim is not None else 0.0
+            hi = float(lim.get("upper", "0")) if lim is not None else 0.0
+        except ValueError:
+            continue  # MuJoCo's parser reports it
+        out[name] = (kind, lo, hi)
+    return out
+
+
+def _check_ranges(spec: mujoco.MjSpec, site_body, path: Path, root, lock) -> None:
+    """ModelError for a joint on the end effector's chain whose range is inverted or empty: MuJoCo quietly
+    makes such a joint unlimited, and the run would benchmark an arm with a joint the file does not have."""
+    on_chain = _chain_bodies(site_body)
+    locked = set(lock if isinstance(lock, (list, tuple, set, Mapping)) else [lock] if lock else [])
+    urdf = _urdf_ranges(root) if root is not None else None
+    for j in spec.joints:
+        if j.parent.name not in on_chain or not j.name or j.name in locked:
+            continue
+        if urdf is not None:
+            if j.name not in urdf:
+                continue
+            kind, lo, hi = urdf[j.name]
+            where = f"{kind} joint {j.name!r} has lower {_fmt(lo)} and upper {_fmt(hi)}"
+        else:
+            if j.type not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE) \
+                    or j.limited == mujoco.mjtLimited.mjLIMITED_FALSE:
+                continue
+            lo, hi = (float(v) for v in j.range)
+            if lo == hi == 0.0:  # MuJoCo's default: no range given, the joint is unlimited
+                continue
+            where = f"joint {j.name!r} has range=\"{_fmt(lo)} {_fmt(hi)}\""
+        if lo > hi:
+            raise ModelError(f"robot model {path}: {where}: the lower limit is above the upper one; write "
+                             f"them in order (MuJoCo would silently make the joint unlimited)")
+        if lo == hi:
+            raise ModelError(f"robot model {path}: {where}: equal limits, so the joint cannot move; give its "
+                             f"range, make it continuous, or lock it (lock = [{j.name!r}])")
+
+
 def compile_model(path: Path, ee_site: str, geometry: bool | None = None, package_path=None,
                   lock=None) -> Compiled:
     """Read, adjust (see the module docstring) and compile an MJCF or URDF file.
@@ -464,6 +514,7 @@ def compile_model(path: Path, ee_site: str, geometry: bool | None = None, packag
             raise UnknownNameError("ee_site", ee_site, site_names, where)
         body.add_site(name=ee_site, pos=[0.0, 0.0, 0.0])
         site_body = body
+    _check_ranges(spec, site_body, path, root if urdf else None, lock)
     _fix_inertia(spec, notes)
     locked = _lock_off_chain(spec, site_body, path, notes, _lock_requests(spec, lock, path))
     try:

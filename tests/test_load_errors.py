@@ -278,3 +278,47 @@ def test_load_of_a_non_string_names_the_type_and_the_valid_names():
         assert str(err.value) == (f"robot must be a name or a path, got {bad!r} (a {kind}); "
                                   "known names: gen3, iiwa7, panda, planar2, planar3, scara, ur5e, ur5e-rail")
 
+
+
+# --- joint ranges that MuJoCo would quietly drop ------------------------------------------------------------------
+
+@pytest.mark.parametrize("rng,what", [
+    ("3.05 -3.05", 'joint \'j\' has range="3.05 -3.05": the lower limit is above the upper one; write them in order '
+                   "(MuJoCo would silently make the joint unlimited)"),
+    ("0.5 0.5", "joint 'j' has range=\"0.5 0.5\": equal limits, so the joint cannot move; give its range, make it "
+                "continuous, or lock it (lock = ['j'])"),
+])
+def test_an_mjcf_range_that_is_inverted_or_empty_is_refused(tmp_path, rng, what):
+    """MuJoCo makes a joint with range="3.05 -3.05" unlimited without a word; the benchmark would then run an arm
+    with a joint the file does not have, so the file is refused, naming the joint."""
+    p = write(tmp_path, "arm.xml", body(ONE_HINGE.replace('name="j"', f'name="j" range="{rng}"')))
+    assert load_error(ModelError, str(p)) == f"robot model {p}: {what}"
+
+
+@pytest.mark.parametrize("limit,what", [
+    ('lower="2" upper="-2"', "revolute joint 'elbow' has lower 2 and upper -2: the lower limit is above the upper "
+                             "one; write them in order (MuJoCo would silently make the joint unlimited)"),
+    ('lower="1" upper="1"', "revolute joint 'elbow' has lower 1 and upper 1: equal limits, so the joint cannot "
+                            "move; give its range, make it continuous, or lock it (lock = ['elbow'])"),
+    ("", "revolute joint 'elbow' has lower 0 and upper 0: equal limits, so the joint cannot move; give its range, "
+         "make it continuous, or lock it (lock = ['elbow'])"),
+])
+def test_a_urdf_joint_with_inverted_or_equal_limits_is_refused_not_made_continuous(tmp_path, limit, what):
+    """A revolute URDF joint whose lower limit is above, or equal to, its upper one (0 and 0 when the file gives
+    neither) would load as a continuous joint with a note only in run.json: refused instead."""
+    text = TINY_URDF.replace('<limit lower="-2.5" upper="2.5" effort="1" velocity="1"/>',
+                             f'<limit {limit} effort="1" velocity="1"/>')
+    p = write(tmp_path, "tiny.urdf", text)
+    assert load_error(ModelError, str(p), ee_site="tool") == f"robot model {p}: {what}"
+    r = robots.load(str(p), ee_site="tool", lock=["elbow"])  # locked, the joint's range does not matter
+    assert r.joint_names == ("shoulder",)
+
+
+def test_an_unlimited_mjcf_joint_and_a_continuous_urdf_joint_still_load(tmp_path):
+    """No range (MuJoCo's 0 0), limited="false" with any range, and a URDF continuous joint: unlimited, as
+    the file says."""
+    for attrs in ("", 'limited="false" range="2 1"'):
+        p = write(tmp_path, "arm.xml", body(ONE_HINGE.replace('name="j"', f'name="j" {attrs}')))
+        assert robots.load(str(p)).continuous == (True,)
+    text = TINY_URDF.replace('name="elbow" type="revolute"', 'name="elbow" type="continuous"')
+    assert robots.load(str(write(tmp_path, "c.urdf", text)), ee_site="tool").continuous == (False, True)
