@@ -412,6 +412,16 @@ RUN = ["run", "--robots", ROBOT, "--solvers", "dls", "--suites", "reachable", "-
     (["--max-iters", "1" + "0" * 21], "argument --max-iters: must be a positive integer at most 1000000000"),
     (["--max-iters", "1e21"], "argument --max-iters: must be a positive integer, got '1e21'"),
     (["--out", ""], "--out: empty value ''; give a directory"),
+    (["--n", "9" * 26], "argument --n: must be a positive integer at most 1000000000, got '" + "9" * 26 + "'"),
+    (["--sim-n", "1" + "0" * 12], "argument --sim-n: must be a positive integer at most 1000000000"),
+    (["--searches", "10000000"], "argument --searches: must be a positive integer at most 1000000"),
+    (["--workers", "100000"], "argument --workers: must be a positive integer at most 256"),
+    (["--seed", str(2**64)], "argument --seed: must be a non-negative integer at most 9223372036854775807"),
+    (["--tol-pos", "5"], "argument --tol-pos: must be a positive number at most 1 m, got '5'"),
+    (["--tol-rot", "4"], "argument --tol-rot: must be a positive number at most 3.14159 rad, got '4'"),
+    (["--protocol", "time", "--budget-ms", "1e10"], "argument --budget-ms: must be a positive number at most 1e+09 ms"),
+    (["--protocol", "time", "--budget-ms", "300000", "--timeout", "2"],
+     "budget_ms 300000 ms is more than the timeout of 2 s: a target's budget must fit in one solve's timeout"),
     (["--executor", "dask", "--scheduler", ""], "--scheduler: empty value ''; give an address"),
     pytest.param(["--executor", "dask", "--scheduler", "inproc://x"],
                  "bad Dask scheduler address 'inproc://x' (from --scheduler): inproc:// names a scheduler inside one "
@@ -453,6 +463,50 @@ def _copy_as(src: Path, dst: Path, **changes) -> Path:
             meta[k] = v
     (dst / "run.json").write_text(json.dumps(meta))
     return dst
+
+
+def _numeric_actions(parser):
+    import argparse
+
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                for a in _numeric_actions(sub):
+                    yield (name,) + a
+        elif action.type is not None and action.option_strings:
+            try:
+                action.type("1")
+            except Exception:  # noqa: BLE001 (not a number type)
+                continue
+            if isinstance(action.type("1"), (int, float)):
+                yield (action.option_strings[0], action)
+
+
+def test_every_number_a_user_can_give_has_a_documented_upper_bound():
+    """Each numeric option of every command refuses a value beyond its bound, and docs/exit-codes.md names it."""
+    import argparse
+
+    from harness.cli.main import build_parser
+
+    doc = (TESTS.parent / "docs" / "exit-codes.md").read_text()
+    seen = []
+    for command, option, action in _numeric_actions(build_parser()):
+        if command == "compare" and option in ("--max-slowdown", "--max-success-drop"):
+            continue  # compare checks its thresholds itself
+        with pytest.raises(argparse.ArgumentTypeError, match="at most|from 0 to"):
+            action.type("1" + "0" * 30)
+        assert f"`{option}`" in doc, (command, option)
+        seen.append((command, option))
+    assert ("run", "--n") in seen and ("bench", "--batch-n") in seen and ("gate", "--confirm") in seen
+
+
+def test_a_resume_of_a_run_json_with_an_n_beyond_the_bound_is_one_line(tmp_path, plugin_run):
+    """A run.json edited to n = 10^26: one line, exit 2, never an OverflowError."""
+    meta = json.loads((plugin_run / "run.json").read_text())
+    meta["args"]["n"] = 10**26
+    out = _copy_as(plugin_run, tmp_path / "r", status="interrupted", args=meta["args"])
+    line = _one_line_error(ikbench("run", "--resume", out))
+    assert "n must be at most 1000000000" in line, line
 
 
 def test_resume_with_seed_0_is_refused(plugin_run):

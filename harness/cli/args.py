@@ -17,12 +17,13 @@ def pos_int(text):
     return v
 
 
-def bounded_int(top: int):
-    """A positive integer at most ``top``."""
+def bounded_int(top: int, low: int = 1):
+    """An integer from ``low`` (1 or 0) to ``top``."""
     def parse(text):
-        v = pos_int(text)
+        v = pos_int(text) if low == 1 else nonneg_int(text)
         if v > top:
-            raise argparse.ArgumentTypeError(f"must be a positive integer at most {top}, got {text!r}")
+            what = "a positive" if low == 1 else "a non-negative"
+            raise argparse.ArgumentTypeError(f"must be {what} integer at most {top}, got {text!r}")
         return v
     return parse
 
@@ -67,14 +68,18 @@ def number(text):
         raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
 
 
+MAX_CONFIRM = 100  # --confirm: reruns of a slower group
+
+
 def confirm_count(text):
-    """``--confirm`` of compare and gate: reruns of a slower group, an integer >= 0."""
+    """``--confirm`` of compare and gate: reruns of a slower group, an integer from 0 to MAX_CONFIRM."""
     try:
         v = int(text)
     except ValueError:
         v = -1
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer (reruns of a slower group), got {text!r}")
+    if v < 0 or v > MAX_CONFIRM:
+        raise argparse.ArgumentTypeError(f"must be an integer from 0 to {MAX_CONFIRM} (reruns of a slower group), "
+                                         f"got {text!r}")
     return v
 
 

@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 from ..run import bench
-from ..run.config import resolve_robots, resolve_solvers
+from ..run.config import (MAX_ITERS, MAX_SEED, MAX_TIMEOUT, MAX_TOL_POS, MAX_TOL_ROT, resolve_robots,
+                          resolve_solvers)
 from ..run.specs import SolverSpec
-from .args import names, nonneg_int, pos_float, pos_int, solver_tokens
+from .args import bounded_float, bounded_int, names, solver_tokens
+
+MAX_TARGETS = 10**7  # --n, --peer-n, --batch-n: targets (a batch holds them all in memory: 10^7 x 7 joints is 0.5 GB)
+MAX_BATCH_CALLS = 10**4  # --batch-calls
 
 
 def add_subcommand(sub) -> None:
@@ -22,24 +26,24 @@ def add_subcommand(sub) -> None:
     p.add_argument("--solvers", type=solver_tokens, metavar="S,..",
                    help=f"solvers or groups (default: {bench.FAST}, {bench.ANALYTIC} and every installed peer; "
                         f"{bench.FAST} is always added)")
-    p.add_argument("--n", type=pos_int, metavar="N",
+    p.add_argument("--n", type=bounded_int(MAX_TARGETS), metavar="N",
                    help=f"targets per robot: timed single solves of each own solver and its kernel, and of the "
                         f"direct calls of {' and '.join(bench.REF_PEERS)} (default {d['n']})")
-    p.add_argument("--peer-n", type=pos_int, metavar="N",
+    p.add_argument("--peer-n", type=bounded_int(MAX_TARGETS), metavar="N",
                    help=f"timed solves of each peer's adapter, and of the other peers' direct calls "
                         f"(default {d['peer_n']})")
-    p.add_argument("--batch-n", type=nonneg_int, metavar="N",
+    p.add_argument("--batch-n", type=bounded_int(MAX_TARGETS, low=0), metavar="N",
                    help=f"targets in the timed batch, 0 to skip (default {d['batch_n']})")
-    p.add_argument("--batch-calls", type=pos_int, metavar="K",
+    p.add_argument("--batch-calls", type=bounded_int(MAX_BATCH_CALLS), metavar="K",
                    help=f"timed solve_batch calls per thread count, at least {bench.MIN_BATCH_CALLS} "
                         f"(default {d['batch_calls']})")
-    p.add_argument("--seed", type=nonneg_int, metavar="S", help="suite seed (default 0)")
-    p.add_argument("--tol-pos", type=pos_float, metavar="M", help=f"[m] (default {d['tol_pos']:g})")
-    p.add_argument("--tol-rot", type=pos_float, metavar="RAD", help=f"[rad] (default {d['tol_rot']:g})")
-    p.add_argument("--max-iters", type=pos_int, metavar="K",
+    p.add_argument("--seed", type=bounded_int(MAX_SEED, low=0), metavar="S", help="suite seed (default 0; at most 2^63 - 1)")
+    p.add_argument("--tol-pos", type=bounded_float(MAX_TOL_POS, " m"), metavar="M", help=f"[m] (default {d['tol_pos']:g})")
+    p.add_argument("--tol-rot", type=bounded_float(MAX_TOL_ROT, " rad"), metavar="RAD", help=f"[rad] (default {d['tol_rot']:g})")
+    p.add_argument("--max-iters", type=bounded_int(MAX_ITERS), metavar="K",
                    help=f"iteration budget per solve, restarts included (default {d['max_iters']})")
-    p.add_argument("--timeout", type=pos_float, metavar="S", help=f"per solve [s] (default {d['timeout']:g})")
-    p.add_argument("--peer-budget", type=pos_float, metavar="S",
+    p.add_argument("--timeout", type=bounded_float(MAX_TIMEOUT, " s"), metavar="S", help=f"per solve [s] (default {d['timeout']:g})")
+    p.add_argument("--peer-budget", type=bounded_float(MAX_TIMEOUT, " s"), metavar="S",
                    help=f"total time per peer line and robot [s] (default {d['peer_budget']:g})")
     p.add_argument("--csv", metavar="FILE", help="also write every line as CSV to FILE (written atomically)")
     p.set_defaults(func=cmd_bench)

@@ -37,7 +37,7 @@ from ..run import config
 from ..run.specs import (ROBOT_KEYS, RobotRef, SolverSpec, check_params, looks_like_path, parse_robot, parse_solver,
                          split_ee)
 from ..task import suites
-from .args import nonneg_int, pos_float, pos_int
+from .args import bounded_float, bounded_int
 
 
 def _names(v):
@@ -80,16 +80,21 @@ def _choice(choices):
 # file key -> (the ``ikbench run`` option's dest, how the value is checked)
 OPTIONS = {
     "robots": ("robots", _names), "solvers": ("solvers", _names), "suites": ("suites", _names),
-    "n": ("n", _typed(pos_int)), "seed": ("seed", _typed(nonneg_int)), "start": ("start", _choice(suites.STARTS)),
+    "n": ("n", _typed(bounded_int(config.MAX_N))), "seed": ("seed", _typed(bounded_int(config.MAX_SEED, low=0))),
+    "start": ("start", _choice(suites.STARTS)),
     "tol": ("tol", _choice(tuple(config.TOLERANCES))), "strict": ("strict", _bool),
-    "tol_pos": ("tol_pos", _typed(pos_float)), "tol_rot": ("tol_rot", _typed(pos_float)),
-    "protocol": ("protocol", _choice(config.PROTOCOLS)), "searches": ("searches", _typed(pos_int)),
-    "budget_ms": ("budget_ms", _typed(pos_float)), "max_iters": ("max_iters", _typed(pos_int)),
-    "timeout": ("timeout", _typed(pos_float)), "workers": ("workers", _typed(pos_int)),
+    "tol_pos": ("tol_pos", _typed(bounded_float(config.MAX_TOL_POS, " m"))),
+    "tol_rot": ("tol_rot", _typed(bounded_float(config.MAX_TOL_ROT, " rad"))),
+    "protocol": ("protocol", _choice(config.PROTOCOLS)),
+    "searches": ("searches", _typed(bounded_int(config.MAX_SEARCHES))),
+    "budget_ms": ("budget_ms", _typed(bounded_float(config.MAX_BUDGET_MS, " ms"))),
+    "max_iters": ("max_iters", _typed(bounded_int(config.MAX_ITERS))),
+    "timeout": ("timeout", _typed(bounded_float(config.MAX_TIMEOUT, " s"))),
+    "workers": ("workers", _typed(bounded_int(config.MAX_WORKERS))),
     "batch": ("batch", _bool), "quick": ("quick", _bool), "out": ("out", _text),
     "executor": ("executor", _choice(config.EXECUTORS)), "scheduler": ("scheduler", _text),
     "package_path": ("package_path", _names),
-    "sim": ("sim", _choice(config.SIM_MODES)), "sim_n": ("sim_n", _typed(pos_int)),
+    "sim": ("sim", _choice(config.SIM_MODES)), "sim_n": ("sim_n", _typed(bounded_int(config.MAX_N))),
 }
 TABLES = ("robot", "solver")
 

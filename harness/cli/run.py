@@ -23,7 +23,7 @@ from ..run import config, run
 from ..run.specs import unique_labels
 from ..task import suites
 from . import benchfile
-from .args import bounded_float, bounded_int, names, nonneg_int, pos_float, pos_int, solver_tokens
+from .args import bounded_float, bounded_int, names, solver_tokens
 
 TOL_TEXT = {"default": "1e-4 m, 1e-3 rad", "strict": "1e-5 m, 1e-4 rad", "loose": "5e-3 m, 0.05 rad"}
 RUN_RESULT_OPTIONS = ("robots", "solvers", "suites", "n", "seed", "start", "tol_pos", "tol_rot", "strict", "tol",
@@ -51,17 +51,21 @@ def add_subcommand(sub) -> None:
                         "own; name(key=value,...) sets parameters (ikbench list --params NAME)")
     p.add_argument("--suites", type=names, metavar="X,..",
                    help=f"suites of {', '.join(suites.SUITES)} (default: {','.join(suites.DEFAULT_SUITES)})")
-    p.add_argument("--n", type=pos_int, metavar="N", help=f"trials per robot x solver x suite (default {config.DEFAULT_N})")
+    p.add_argument("--n", type=bounded_int(config.MAX_N), metavar="N",
+                   help=f"trials per robot x solver x suite (default {config.DEFAULT_N}; at most {config.MAX_N})")
     p.add_argument("--sim", choices=config.SIM_MODES,
                    help="how the sim suites move the arm: dynamic (default; MuJoCo with gravity, position actuators "
                         "tracking the command) or kinematic (q += the command)")
-    p.add_argument("--sim-n", type=pos_int, metavar="N",
+    p.add_argument("--sim-n", type=bounded_int(config.MAX_N), metavar="N",
                    help=f"episodes per robot x solver x sim suite (default: --n if given, else {config.DEFAULT_SIM_N}; "
                         f"{config.QUICK_SIM_N} with --quick)")
-    p.add_argument("--seed", type=nonneg_int, metavar="S", help="run seed (default 0)")
+    p.add_argument("--seed", type=bounded_int(config.MAX_SEED, low=0), metavar="S",
+                   help="run seed (default 0; at most 2^63 - 1)")
     p.add_argument("--start", choices=suites.STARTS, help="start configurations: random (default) or home")
-    p.add_argument("--tol-pos", type=pos_float, metavar="M", help="position tolerance [m] (default 1e-4)")
-    p.add_argument("--tol-rot", type=pos_float, metavar="RAD", help="rotation tolerance [rad] (default 1e-3)")
+    p.add_argument("--tol-pos", type=bounded_float(config.MAX_TOL_POS, " m"), metavar="M",
+                   help=f"position tolerance [m] (default 1e-4; at most {config.MAX_TOL_POS:g})")
+    p.add_argument("--tol-rot", type=bounded_float(config.MAX_TOL_ROT, " rad"), metavar="RAD",
+                   help="rotation tolerance [rad] (default 1e-3; at most pi)")
     p.add_argument("--tol", choices=tuple(config.TOLERANCES), metavar="PRESET",
                    help="tolerance preset: default (1e-4 m, 1e-3 rad), strict (1e-5 m, 1e-4 rad, TRAC-IK's), "
                         "loose (5e-3 m, 0.05 rad, the cuRobo and PyRoki papers')")
@@ -69,14 +73,15 @@ def add_subcommand(sub) -> None:
     p.add_argument("--protocol", choices=config.PROTOCOLS,
                    help="single: one search per target; searches (default): every solver gets --searches searches "
                         "from the same seeded starts; time: the same --budget-ms per target")
-    p.add_argument("--searches", type=pos_int, metavar="N",
+    p.add_argument("--searches", type=bounded_int(config.MAX_SEARCHES), metavar="N",
                    help=f"searches per target under --protocol searches (default {config.DEFAULT_SEARCHES})")
-    p.add_argument("--budget-ms", type=pos_float, metavar="MS",
-                   help=f"time per target under --protocol time [ms] (default {config.DEFAULT_BUDGET_MS:g}); "
-                        "machine-dependent")
+    p.add_argument("--budget-ms", type=bounded_float(config.MAX_BUDGET_MS, " ms"), metavar="MS",
+                   help=f"time per target under --protocol time [ms] (default {config.DEFAULT_BUDGET_MS:g}; at most "
+                        "--timeout); machine-dependent")
     p.add_argument("--max-iters", type=bounded_int(config.MAX_ITERS), metavar="K",
                    help=f"iteration cap per search (default {config.DEFAULT_MAX_ITERS})")
-    p.add_argument("--workers", type=pos_int, metavar="K", help=f"worker processes (default: cores, {os.cpu_count()})")
+    p.add_argument("--workers", type=bounded_int(config.MAX_WORKERS), metavar="K",
+                   help=f"worker processes (default: cores, {os.cpu_count()}; at most {config.MAX_WORKERS})")
     p.add_argument("--out", metavar="DIR", help="output directory (default results/runs/<UTC timestamp>)")
     p.add_argument("--quick", action="store_true", default=None, help=f"n={config.QUICK_N}: a smoke run of a minute or less")
     p.add_argument("--timeout", type=bounded_float(config.MAX_TIMEOUT, " s"), metavar="S",

@@ -33,6 +33,16 @@ FRAME_TRIALS = 1000  # frames.csv keeps the frames of trajectory trials 0..FRAME
 SIM_FRAME_TRIALS = 8  # and the control periods of sim episodes 0..SIM_FRAME_TRIALS-1
 MAX_TIMEOUT = 1e6  # [s] the largest --timeout (11 days): a deadline in ns must fit the solvers' 64-bit clocks
 MAX_ITERS = 10**9  # the largest --max-iters: an iteration count must fit the compiled solvers' integers
+# The largest values of the other options (docs/exit-codes.md lists them all). Each is far beyond any run
+# that can finish, and each keeps what depends on it inside its integers: a resume's done set holds a bit
+# per trial (MAX_N: 125 MB), a trial seed is drawn from 63 bits.
+MAX_N = 10**9  # --n, --sim-n
+MAX_SEARCHES = 10**6  # --searches
+MAX_WORKERS = 256  # --workers: processes of this machine (a Dask cluster brings its own)
+MAX_SEED = 2**63 - 1  # --seed
+MAX_TOL_POS = 1.0  # [m] --tol-pos: beyond, every target of an arm within a metre would pass
+MAX_TOL_ROT = 3.141592653589793  # [rad] --tol-rot: the largest rotation error there is
+MAX_BUDGET_MS = MAX_TIMEOUT * 1e3  # [ms] --budget-ms, and never more than --timeout: a target's budget is one solve's
 WARMUP_LIMIT = 60.0  # [s] a warm-up solve (loading, compiling; never timed) may take this much beyond the hard limit
 HARD_LIMIT_GRACE = 1.0  # [s] a solve is killed at timeout + max(grace, timeout) after it started
 DEFAULT_TOL = (1e-4, 1e-3)  # [m], [rad]
@@ -123,12 +133,17 @@ class RunConfig:
         object.__setattr__(self, "solvers", unique_solvers(SolverSpec.from_json(s) for s in self.solvers))
         for key in ("n", "max_iters", "workers", "searches"):
             positive_int(key, getattr(self, key))
+        for key, top in (("n", MAX_N), ("searches", MAX_SEARCHES), ("workers", MAX_WORKERS)):
+            if getattr(self, key) > top:
+                raise InputError(f"{key} must be at most {top}, got {getattr(self, key)!r}")
         if self.protocol not in PROTOCOLS:
             raise UnknownNameError("protocol", self.protocol, PROTOCOLS)
         if self.sim not in SIM_MODES:
             raise UnknownNameError("sim mode", self.sim, SIM_MODES)
         if self.sim_n is not None:
             positive_int("sim_n", self.sim_n)
+            if self.sim_n > MAX_N:
+                raise InputError(f"sim_n must be at most {MAX_N}, got {self.sim_n!r}")
         for key in ("tol_pos", "tol_rot", "timeout", "budget_ms"):
             v = getattr(self, key)
             if not isinstance(v, (int, float)):  # a string is no tolerance here
@@ -138,7 +153,17 @@ class RunConfig:
             raise InputError(f"timeout must be at most {MAX_TIMEOUT:g} s, got {self.timeout!r}")
         if self.max_iters > MAX_ITERS:
             raise InputError(f"max_iters must be at most {MAX_ITERS}, got {self.max_iters!r}")
+        for key, top, unit in (("tol_pos", MAX_TOL_POS, " m"), ("tol_rot", MAX_TOL_ROT, " rad"),
+                               ("budget_ms", MAX_BUDGET_MS, " ms")):
+            if getattr(self, key) > top:
+                raise InputError(f"{key} must be at most {top:g}{unit}, got {getattr(self, key)!r}")
+        if self.protocol == "time" and self.budget_ms > self.timeout * 1e3:
+            raise InputError(f"budget_ms {self.budget_ms:g} ms is more than the timeout of {self.timeout:g} s: a "
+                             f"target's budget must fit in one solve's timeout (raise --timeout, or lower "
+                             f"--budget-ms)")
         nonneg_int("seed", self.seed)
+        if self.seed > MAX_SEED:
+            raise InputError(f"seed must be at most {MAX_SEED} (2^63 - 1), got {self.seed!r}")
         nonneg_int("history_trials", self.history_trials)
         suites.check_start(self.start)
         for s in self.suites:

@@ -294,8 +294,13 @@ def split_top(text: str, sep: str = ",") -> list[str]:
     return [p.strip() for p in parts if p.strip()]
 
 
+MAX_INT_PARAM = 10**6  # the largest integer parameter of a solver (samples, restarts, iterations of a search)
+
+
 def check_params(use: str, params: dict, what: str) -> None:
-    """InputError (one line, naming ``what``) unless ``params`` are valid for solver ``use``."""
+    """InputError (one line, naming ``what``) unless ``params`` are valid for solver ``use``; an integer
+    parameter is at most MAX_INT_PARAM in size whatever its solver allows (a count of samples or restarts
+    beyond it is no run that finishes)."""
     cls = solvers.get_class(use)
     spec = cls.param_spec()
     for k, v in params.items():
@@ -303,6 +308,8 @@ def check_params(use: str, params: dict, what: str) -> None:
             raise InputError(f"{what}: {unknown_message(f'parameter of solver {use!r}:', k, spec)}")
         if not spec[k].check(v):
             raise InputError(f"{what}: {k}={v!r} is invalid; valid: {spec[k].valid}")
+        if isinstance(v, int) and not isinstance(v, bool) and abs(v) > MAX_INT_PARAM:
+            raise InputError(f"{what}: {k}={v!r} is invalid; an integer parameter is at most {MAX_INT_PARAM}")
     try:
         cls(**params)
     except InputError as e:
