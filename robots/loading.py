@@ -40,8 +40,17 @@ import mujoco
 import numpy as np
 
 from .errors import ModelError, UnknownNameError
+from .files import kind_problem, read_regular
 
 NEGLIGIBLE_MASS = 1e-3  # [kg], given to a moving body without mass
+MAX_MODEL_BYTES = 64 << 20  # [bytes] the largest model file (and each file it includes) read
+# The most links (URDF) or bodies (MJCF, its includes and replicates counted) a model may have. MuJoCo's
+# compile time grows about as the cube of a chain's length (0.1 s at 300 links, 3 s at 1,000, half an hour
+# at 10,000, without a line of output); a robot arm has tens.
+MAX_LINKS = 500
+_FILE_ATTRS = ("file", "fileback", "filedown", "filefront", "fileleft", "fileright", "fileup")
+_ASSET_DIRS = {"mesh": "meshdir", "skin": "meshdir", "texture": "texturedir", "hfield": "assetdir",
+               "model": "assetdir"}
 NEGLIGIBLE_INERTIA = 1e-6  # [kg m^2]
 MESH_FORMATS = (".stl", ".obj", ".msh")  # the mesh files MuJoCo reads
 
@@ -76,7 +85,7 @@ def _fmt(x: float) -> str:
 
 
 def _read_text(path: Path) -> str:
-    raw = path.read_bytes()
+    raw = read_regular(path, MAX_MODEL_BYTES, ModelError, f"robot model file {path}")
     try:
         return raw.decode("utf-8")
     except UnicodeDecodeError as e:  # MuJoCo would take the bytes, and names would not decode later
@@ -416,6 +425,87 @@ def _lock_off_chain(spec: mujoco.MjSpec, site_body, path: Path, notes: list[str]
     return locked
 
 
+def _mjcf_root(path: Path, text: str):
+    try:
+        return ET.fromstring(text)
+    except ET.ParseError:
+        return None  # MuJoCo's parser reports it, with the line
+
+
+def _scan_files(path: Path, root, main_dir: Path, seen: set, depth: int = 0) -> int:
+    """Check every file an MJCF names (included files, meshes, textures, height fields, models) before MuJoCo
+    opens it: each that exists must be a regular file (a FIFO would block MuJoCo for ever); included files are
+    scanned in turn. Returns the bodies of the model, replicated ones counted as often as they are made.
+
+    Raises:
+        ModelError: a named file that is a FIFO, a device, a directory or a symbolic link loop; includes nested
+            deeper than 32 or in a cycle; a file larger than MAX_MODEL_BYTES.
+    """
+    if depth > 32:
+        raise ModelError(f"robot model {path}: includes nested deeper than 32 files (a cycle?)")
+    dirs = {}
+    for comp in root.iter("compiler"):
+        for k in ("meshdir", "texturedir", "assetdir"):
+            if comp.get(k) is not None:
+                dirs[k] = comp.get(k)
+
+    def candidates(tag: str, name: str) -> list[Path]:
+        f = Path(name)
+        if f.is_absolute():
+            return [f]
+        out = [path.parent / f, main_dir / f]
+        sub = dirs.get(_ASSET_DIRS.get(tag, ""), dirs.get("assetdir"))
+        if sub is not None:
+            out = [main_dir / sub / f, path.parent / sub / f] + out
+        return list(dict.fromkeys(out))
+
+    for el in root.iter():
+        for attr in _FILE_ATTRS:
+            name = el.get(attr)
+            if not name:
+                continue
+            for c in candidates(el.tag, name):
+                why = kind_problem(c)
+                if why and why != "does not exist":
+                    raise ModelError(f"robot model {path}: the file of its <{el.tag} {attr}=\"{name}\"> ({c}) {why}")
+    bodies = _count_bodies(root)
+    for inc in root.iter("include"):
+        name = inc.get("file")
+        if not name:
+            continue
+        for c in candidates("include", name):
+            if kind_problem(c):
+                continue
+            key = os.path.realpath(c)
+            if key in seen:
+                raise ModelError(f"robot model {path}: {c} includes itself (through {name!r})")
+            sub = _mjcf_root(c, _read_text(c))
+            if sub is not None:
+                bodies += _scan_files(c, sub, main_dir, seen | {key}, depth + 1)
+            break
+    return bodies
+
+
+def _count_bodies(el, times: int = 1) -> int:
+    """Bodies under ``el``, each ``<replicate count=N>`` multiplying what it holds."""
+    n = 0
+    for child in el:
+        k = times
+        if child.tag == "replicate":
+            try:
+                k = times * max(1, int(child.get("count", "1")))
+            except ValueError:
+                pass
+        n += (times if child.tag == "body" else 0) + _count_bodies(child, k)
+    return n
+
+
+def _check_size(path: Path, links: int, what: str) -> None:
+    if links > MAX_LINKS:
+        raise ModelError(f"robot model {path}: {links} {what}; ikbench loads models of at most {MAX_LINKS} (MuJoCo's "
+                         f"compile time grows as about the cube of a chain's length; a robot arm has tens)")
+
+
 def _urdf_ranges(root) -> dict[str, tuple[str, float, float]]:
     """joint name -> (type, lower, upper) of the revolute and prismatic joints of a URDF (absent: 0, the
     URDF's default)."""
@@ -486,6 +576,14 @@ def compile_model(path: Path, ee_site: str, geometry: bool | None = None, packag
     """
     text = _read_text(path)
     urdf = path.suffix.lower() == ".urdf"
+    if urdf:
+        tree = _urdf_tree(text)
+        if tree is not None:
+            _check_size(path, sum(1 for _ in tree.iter("link")), "links")
+    else:
+        tree = _mjcf_root(path, text)
+        if tree is not None:
+            _check_size(path, _scan_files(path, tree, path.parent, {os.path.realpath(path)}), "bodies")
     try:
         spec = mujoco.MjSpec.from_file(str(path))
     except Exception as e:  # MuJoCo raises ValueError with "XML Error: ... line N"

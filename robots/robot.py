@@ -12,6 +12,7 @@ import numpy as np
 
 from .chain import Chain
 from .errors import InputError, ModelError, UnknownNameError
+from .files import kind_problem
 from .kinematics import Kinematics
 from .loading import compile_model
 
@@ -458,6 +459,9 @@ def load(name_or_path: str | os.PathLike, ee_site: str = "ee", task_rows=None, *
         raise UnknownNameError("robot", text, names())
     if path.is_dir():
         raise ModelError(f"robot model path is a directory, not a file: {text}")
-    if not path.is_file():
+    why = kind_problem(path)
+    if why == "does not exist":
         raise ModelError(f"robot model file not found: {text}")
+    if why:  # a FIFO (which would block the loader for ever), a link to /dev/zero, a link loop
+        raise ModelError(f"robot model file {text} {why}")
     return Robot(path.stem, path, ee_site, task_rows, f"user model {path.name}", **opts)

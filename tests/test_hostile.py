@@ -509,6 +509,29 @@ def test_a_resume_of_a_run_json_with_an_n_beyond_the_bound_is_one_line(tmp_path,
     assert "n must be at most 1000000000" in line, line
 
 
+@pytest.mark.parametrize("kind", ["fifo", "dev-zero", "link-to-dev-zero", "huge"])
+def test_a_config_that_is_no_benchmark_file_is_one_line_at_once(tmp_path, kind):
+    """--config naming a FIFO (which would block for ever), /dev/zero or a link to it (which never ends), or a
+    regular file beyond the bound: one line, exit 2, within seconds, nothing written."""
+    p = tmp_path / "bench.toml"
+    if kind == "fifo":
+        os.mkfifo(p)
+        why = "is a FIFO, not a regular file"
+    elif kind == "dev-zero":
+        p = Path("/dev/zero")
+        why = "is a character device, not a regular file"
+    elif kind == "link-to-dev-zero":
+        p.symlink_to("/dev/zero")
+        why = "is a character device (through a symbolic link), not a regular file"
+    else:
+        p.write_text("# " + "x" * (2 << 20) + "\n")
+        why = "is larger than 1 MiB, the most ikbench reads of it"
+    t0 = time.monotonic()
+    line = _one_line_error(ikbench("run", "--config", p, "--out", tmp_path / "o", timeout=60))
+    assert line == f"ikbench: error: --config {p}: {why}"
+    assert time.monotonic() - t0 < 30 and not (tmp_path / "o").exists()
+
+
 def test_resume_with_seed_0_is_refused(plugin_run):
     assert "(got --seed)" in _one_line_error(ikbench("run", "--resume", plugin_run, "--seed", "0"))
 
@@ -531,6 +554,9 @@ def test_resume_of_a_run_json_without_a_plan_says_so(tmp_path, plugin_run):
 def test_gate_rules_that_are_a_directory_say_so(tmp_path, plugin_run):
     line = _one_line_error(ikbench("gate", plugin_run, "--rules", tmp_path))
     assert f"rules {tmp_path}: is a directory; give the TOML rules file" in line
+    os.mkfifo(tmp_path / "rules.toml")  # a FIFO would block the reader for ever
+    line = _one_line_error(ikbench("gate", plugin_run, "--rules", tmp_path / "rules.toml", timeout=60))
+    assert line == f"ikbench: error: rules {tmp_path / 'rules.toml'}: is a FIFO, not a regular file"
 
 
 def test_a_plugin_that_exits_at_import_is_one_line(tmp_path):

@@ -322,3 +322,89 @@ def test_an_unlimited_mjcf_joint_and_a_continuous_urdf_joint_still_load(tmp_path
         assert robots.load(str(p)).continuous == (True,)
     text = TINY_URDF.replace('name="elbow" type="revolute"', 'name="elbow" type="continuous"')
     assert robots.load(str(write(tmp_path, "c.urdf", text)), ee_site="tool").continuous == (False, True)
+
+
+# --- files that are no files: nothing blocks, nothing reads for ever -------------------------------------------
+
+def _load_in_a_process(*args, **kwargs) -> tuple[int, str]:
+    """robots.load(*args, **kwargs) in a fresh interpreter that must end within 60 s: (exit code, the error's
+    type and message)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, robots\n"
+            "try:\n"
+            f"    robots.load(*{args!r}, **{kwargs!r})\n"
+            "except Exception as e:\n"
+            "    print(type(e).__name__ + ': ' + str(e)); sys.exit(3)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    return r.returncode, r.stdout.strip()
+
+
+def test_a_fifo_included_by_an_mjcf_is_refused_not_waited_on(tmp_path):
+    """<include file="inc.xml"/> where inc.xml is a FIFO (or a mesh file that is one): MuJoCo would block on it
+    for ever; the loader names it at once."""
+    import os
+
+    os.mkfifo(tmp_path / "inc.xml")
+    main = write(tmp_path, "arm.xml", body(ONE_HINGE, before='  <include file="inc.xml"/>\n'))
+    code, out = _load_in_a_process(str(main))
+    assert code == 3 and out == (f'ModelError: robot model {main}: the file of its <include file="inc.xml"> '
+                                 f"({tmp_path / 'inc.xml'}) is a FIFO, not a regular file"), out
+    os.mkfifo(tmp_path / "part.stl")
+    mesh = write(tmp_path, "mesh.xml", body(ONE_HINGE, before='  <asset><mesh name="m" file="part.stl"/></asset>\n'))
+    code, out = _load_in_a_process(str(mesh))
+    assert code == 3 and "the file of its <mesh file=\"part.stl\">" in out and "is a FIFO" in out, out
+
+
+@pytest.mark.parametrize("kind", ["fifo", "link-to-dev-zero", "link-loop", "dangling-link"])
+def test_a_model_path_that_is_no_regular_file_says_what_it_is(tmp_path, kind):
+    """A FIFO, a link to /dev/zero or a link loop is not "file not found", and none is read or waited on."""
+    import os
+
+    p = tmp_path / "arm.xml"
+    if kind == "fifo":
+        os.mkfifo(p)
+        why = "is a FIFO, not a regular file"
+    elif kind == "link-to-dev-zero":
+        p.symlink_to("/dev/zero")
+        why = "is a character device (through a symbolic link), not a regular file"
+    elif kind == "link-loop":
+        (tmp_path / "b.xml").symlink_to(p)
+        p.symlink_to(tmp_path / "b.xml")
+        why = "is a symbolic link loop"
+    else:
+        p.symlink_to(tmp_path / "gone.xml")
+        why = f"is a symbolic link to {tmp_path / 'gone.xml'}, which does not exist"
+    code, out = _load_in_a_process(str(p))
+    assert (code, out) == (3, f"ModelError: robot model file {p} {why}")
+
+
+def _chain_urdf(n: int) -> str:
+    lines = ['<robot name="long">', '<link name="l0"/>']
+    for i in range(1, n + 1):
+        lines.append(f'<link name="l{i}"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" '
+                     f'ixz="0" iyz="0"/></inertial></link>')
+        lines.append(f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
+                     f'<origin xyz="0.01 0 0"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" '
+                     f'velocity="1"/></joint>')
+    return "\n".join(lines + ["</robot>"])
+
+
+def test_a_model_of_ten_thousand_links_is_refused_at_once(tmp_path):
+    """MuJoCo's compile time grows about as the cube of a chain's length (10,000 links: half an hour without a
+    line): refused in a second, naming the bound; replicated MJCF bodies count as often as they are made."""
+    import time
+
+    p = write(tmp_path, "long.urdf", _chain_urdf(10_000))
+    t0 = time.monotonic()
+    msg = load_error(ModelError, str(p), ee_site="l10000")
+    assert time.monotonic() - t0 < 10
+    assert msg == (f"robot model {p}: 10001 links; ikbench loads models of at most 500 (MuJoCo's compile time "
+                   "grows as about the cube of a chain's length; a robot arm has tens)")
+    rep = write(tmp_path, "rep.xml", "<mujoco>\n  <worldbody>\n    <body name=\"b\">\n" + ONE_HINGE +
+                '      <replicate count="100"><replicate count="100"><body><geom size="0.01"/></body></replicate>'
+                "</replicate>\n    </body>\n  </worldbody>\n</mujoco>\n")
+    assert load_error(ModelError, str(rep)).startswith(f"robot model {rep}: 10001 bodies; ikbench loads models of "
+                                                       f"at most 500")
+    assert robots.load(str(write(tmp_path, "ok.urdf", _chain_urdf(50))), ee_site="l50").dof == 50

@@ -265,6 +265,11 @@ def test_a_benchmark_file_runs_its_solver_variants_and_records_them(tmp_path, ca
     ("protocol = 'fast'", "protocol: invalid choice: 'fast' (choose from 'single', 'searches', 'time')"),
     ("n = 0", "n: must be a positive integer, got '0'"),
     ("n = '5'", "n: must be a number, got '5'"),
+    ("n = 100000000000000000000", "n: must be a positive integer at most 1000000000, got '100000000000000000000'"),
+    ("max_iters = 10000000000", "max_iters: must be a positive integer at most 1000000000, got '10000000000'"),
+    ("out = ''", "out: empty value ''; give a directory"),
+    ('out = "\\t"', "out: empty value '\\t'; give a directory"),
+    ("scheduler = ''", "scheduler: empty value ''; give an address such as tcp://host:8786"),
     ("tol = 'tight'", "tol: invalid choice: 'tight' (choose from 'default', 'strict', 'loose')"),
     ("[[robot]]\nname = 'panda'\neee = 'x'", "[[robot]] 1: unknown key 'eee'; known: ee, geometry, home, label, lock, "
                                             "name, package_path, path; did you mean 'ee'?"),

@@ -58,6 +58,7 @@ from pathlib import Path
 import robots
 import solvers
 from robots.errors import RunError, UnknownNameError
+from robots.files import kind_problem, read_regular
 
 from ..reports.fmt import text_table
 from ..task.suites import SUITES
@@ -66,6 +67,7 @@ from .runs import FLOOR_METRIC, METRICS, Run, load_run, time_ratio
 
 SELECTORS = ("robot", "solver", "suite")
 TOP_KEYS = ("baseline", "rule")
+MAX_RULES_BYTES = 1 << 20  # [bytes] the largest rules file read
 RATIO_METRIC = "time_ratio"  # the paired floor ratio of the run against the baseline (harness.ci.runs.time_ratio)
 GATE_METRICS = (*METRICS, RATIO_METRIC)
 RULE_KEYS = ("name", "baseline", *SELECTORS, *GATE_METRICS)
@@ -192,12 +194,12 @@ def load_rules(path: str | Path) -> list[Rule]:
     p = Path(path)
     if p.is_dir():
         raise RunError(f"rules {path}: is a directory; give the TOML rules file, e.g. {p / 'gates.toml'}")
-    if not p.is_file():
+    why = kind_problem(p)
+    if why == "does not exist":
         raise RunError(f"rules {path}: no such file")
+    raw = read_regular(p, MAX_RULES_BYTES, RunError, f"rules {path}:")  # a FIFO or /dev/zero: refused, not read
     try:
-        data = tomllib.loads(p.read_text())
-    except OSError as e:
-        raise RunError(f"rules {path}: cannot read: {e.strerror or e}") from None
+        data = tomllib.loads(raw.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise RunError(f"rules {path}: not valid TOML: {e}") from None
     for k in data:

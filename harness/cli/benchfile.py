@@ -32,6 +32,7 @@ from pathlib import Path
 import robots
 import solvers
 from robots.errors import IKBenchError, InputError, unknown_message
+from robots.files import read_regular
 
 from ..run import config
 from ..run.specs import (ROBOT_KEYS, RobotRef, SolverSpec, check_params, looks_like_path, parse_robot, parse_solver,
@@ -58,6 +59,16 @@ def _text(v):
     if not isinstance(v, str):
         raise argparse.ArgumentTypeError(f"must be a string, got {v!r}")
     return v
+
+
+def _nonempty(what: str):
+    """A string that is not empty (an empty path is not "here"), as --out '' and --scheduler '' are refused."""
+    def check(v):
+        v = _text(v)
+        if not v.strip():
+            raise argparse.ArgumentTypeError(f"empty value {v!r}; give {what}")
+        return v
+    return check
 
 
 def _typed(kind):
@@ -91,12 +102,14 @@ OPTIONS = {
     "max_iters": ("max_iters", _typed(bounded_int(config.MAX_ITERS))),
     "timeout": ("timeout", _typed(bounded_float(config.MAX_TIMEOUT, " s"))),
     "workers": ("workers", _typed(bounded_int(config.MAX_WORKERS))),
-    "batch": ("batch", _bool), "quick": ("quick", _bool), "out": ("out", _text),
-    "executor": ("executor", _choice(config.EXECUTORS)), "scheduler": ("scheduler", _text),
+    "batch": ("batch", _bool), "quick": ("quick", _bool), "out": ("out", _nonempty("a directory")),
+    "executor": ("executor", _choice(config.EXECUTORS)),
+    "scheduler": ("scheduler", _nonempty("an address such as tcp://host:8786")),
     "package_path": ("package_path", _names),
     "sim": ("sim", _choice(config.SIM_MODES)), "sim_n": ("sim_n", _typed(bounded_int(config.MAX_N))),
 }
 TABLES = ("robot", "solver")
+MAX_BYTES = 1 << 20  # [bytes] the largest benchmark file: a file of runs of a thousand robots is a tenth of it
 
 
 @dataclass
@@ -115,10 +128,9 @@ def read(path, package_path=None) -> BenchFile:
 
     ``package_path`` (the ``--package-path`` folders) replaces the file's own top-level one."""
     path = Path(path)
+    raw = read_regular(path, MAX_BYTES, InputError, f"--config {path}:")
     try:
-        data = tomllib.loads(path.read_text())
-    except OSError as e:
-        raise InputError(f"--config {path}: cannot read it ({e.strerror or e})") from None
+        data = tomllib.loads(raw.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise InputError(f"{path}: not valid TOML ({' '.join(str(e).split())})") from None
     out = BenchFile(path)
