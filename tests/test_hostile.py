@@ -532,6 +532,49 @@ def test_a_config_that_is_no_benchmark_file_is_one_line_at_once(tmp_path, kind):
     assert time.monotonic() - t0 < 30 and not (tmp_path / "o").exists()
 
 
+EVIL = "d\u001b[2J\u001b]0;pwned\u0007\u202e"  # clear the screen, set the window title, reverse the line
+
+
+def _toml_escaped(text: str) -> str:
+    return "".join(c if c.isprintable() else f"\\u{ord(c):04x}" for c in text)
+
+
+def test_labels_from_a_benchmark_file_reach_the_terminal_escaped(tmp_path):
+    """A label with escape codes, a bell, a bidi override and a newline (forging a table line): run, report,
+    gate and plot print it escaped; trials.csv keeps it as given."""
+    f = tmp_path / "bench.toml"
+    f.write_text('n = 2\nsuites = ["reachable"]\nworkers = 1\n'
+                 '[[robot]]\nname = "planar2"\nlabel = "p\\nplanar2  dls  reachable  99  100.0  forged"\n'
+                 f'[[solver]]\nlabel = "{_toml_escaped(EVIL)}"\nuse = "dls"\n')
+    out = tmp_path / "run"
+    runs = [ikbench("run", "--config", f, "--no-progress", "--out", out)]
+    assert runs[0].returncode == 0, runs[0].stderr
+    rules = tmp_path / "rules.toml"
+    rules.write_text('[[rule]]\nrobot = "*"\nsolver = "*"\nsuite = "*"\ncheck = "success_rate >= 0.99"\n')
+    runs += [ikbench("report", out), ikbench("gate", out, "--rules", rules, "--confirm", "0")]
+    if HAVE_PLOTS:
+        runs.append(ikbench("plot", out, "--no-animation"))
+    for r in runs:
+        for text in (r.stdout, r.stderr):
+            assert not any(c in text for c in "\x1b\x07\u202e"), (r.args, text)
+            assert not [x for x in text.splitlines() if "forged" in x and not x.startswith(("p\\n", "run "))], text
+    assert "d\\x1b[2J\\x1b]0;pwned\\x07\\u202e" in runs[1].stdout
+    labels = {(r["robot"], r["solver"]) for r in csv.DictReader(open(out / "trials.csv"))}
+    assert labels == {("p\nplanar2  dls  reachable  99  100.0  forged", EVIL)}
+
+
+def test_a_sim_only_run_reports_its_episodes_not_n(tmp_path):
+    """--sim-n 3 on sim suites alone: the header names 3 episodes and no n of 200."""
+    from harness.reports import table
+
+    cfg = config.RunConfig(robots=(ROBOT,), solvers=("dls",), suites=("sim-reach",), n=200, sim_n=3,
+                           sim="kinematic", workers=1)
+    out = tmp_path / "run"
+    loop.run(cfg, out, progress=False)
+    head = table.report(out).splitlines()[0]
+    assert "n 200" not in head and "sim suites: 3 episodes, kinematic mode" in head, head
+
+
 def test_resume_with_seed_0_is_refused(plugin_run):
     assert "(got --seed)" in _one_line_error(ikbench("run", "--resume", plugin_run, "--seed", "0"))
 

@@ -60,7 +60,7 @@ import solvers
 from robots.errors import RunError, UnknownNameError
 from robots.files import kind_problem, read_regular
 
-from ..reports.fmt import text_table
+from ..reports.fmt import safe, text_table
 from ..task.suites import SUITES
 from .remeasure import DEFAULT_CONFIRM, check_attempts, reruns
 from .runs import FLOOR_METRIC, METRICS, Run, load_run, time_ratio
@@ -419,7 +419,7 @@ def run_gate(run_dir: str, rules_path: str, out=None, attempts: int = DEFAULT_CO
     rules = load_rules(rules_path)
     run = load_run(run_dir, "run")
     for line in warnings(rules, run):
-        print(f"gate: warning: {line}", file=sys.stderr)
+        print(safe(f"gate: warning: {line}"), file=sys.stderr)
     results = confirm(rules, run, evaluate(rules, run), attempts)
     print(format_table(results), file=out or sys.stdout)
     return 0 if all(r.passed for r in results) else 1

@@ -12,6 +12,7 @@ import argparse
 import os
 import signal
 import sys
+import warnings
 
 import robots
 import solvers
@@ -19,6 +20,7 @@ from robots.errors import IKBenchError
 
 from .. import _interrupted_at_start
 from ..reports import html, table
+from ..reports.fmt import safe, safe_lines
 from ..rundir.io import discard_pending
 from ..run.config import DEFAULT_ROBOTS, load_plugins
 from ..task import suites
@@ -31,7 +33,7 @@ class Parser(argparse.ArgumentParser):
     """argparse with one-line errors ("ikbench: error: ..."), exit code 2."""
 
     def error(self, message):
-        print(f"ikbench: error: {message}", file=sys.stderr)
+        print(f"ikbench: error: {safe(message)}", file=sys.stderr)
         sys.exit(2)
 
 
@@ -82,7 +84,7 @@ def cmd_list(args) -> int:
 def cmd_report(args) -> int:
     print(table.report(args.dir))
     if args.html:
-        print(html.write_html(args.dir))
+        print(safe(html.write_html(args.dir)))
     return 0
 
 
@@ -115,11 +117,21 @@ def _discard_stdout() -> None:
 
 def error(text: str) -> int:
     """Print the one-line message of exit code 2 and return 2."""
-    print(f"ikbench: error: {' '.join(str(text).split())}", file=sys.stderr)
+    print(f"ikbench: error: {safe(' '.join(str(text).split()))}", file=sys.stderr)
     return 2
 
 
+def _showwarning(message, category, filename, lineno, file=None, line=None):
+    """Python's warning line, with the control characters of its text escaped (a label may be in it)."""
+    text = warnings.formatwarning(message, category, filename, lineno, line)
+    try:
+        (file or sys.stderr).write(safe_lines(text.rstrip("\n")) + "\n")
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
 def main(argv=None) -> int:
+    warnings.showwarning = _showwarning
     try:
         if signal.getsignal(signal.SIGINT) is _interrupted_at_start:  # imports done: Ctrl-C is ours now
             signal.signal(signal.SIGINT, signal.default_int_handler)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..reports import plots
+from ..reports.fmt import safe
 
 
 def add_subcommand(sub) -> None:
@@ -23,7 +24,7 @@ def cmd_plot(args) -> int:
     out = plots.plot_run(args.dir, animate=args.animate)
     d = Path(args.dir)
     for name in out.files:
-        print(d / name)
+        print(safe(d / name))
     for name, why in out.skipped.items():
-        print(f"skipped {name}: {why}")
+        print(safe(f"skipped {name}: {why}"))
     return 0

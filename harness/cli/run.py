@@ -15,6 +15,7 @@ import solvers
 from robots.errors import InputError, RunError
 
 from ..reports import table
+from ..reports.fmt import safe
 from ..rundir import lock
 from ..rundir.io import discard_pending
 from ..rundir.meta import RunMeta
@@ -319,7 +320,7 @@ def _run(args, cfg, out: Path) -> int:
     except KeyboardInterrupt:
         discard_pending()
         if resumable(out):
-            print(f"ikbench: interrupted; continue with: ikbench run --resume {out}", file=sys.stderr)
+            print(safe(f"ikbench: interrupted; continue with: ikbench run --resume {out}"), file=sys.stderr)
         else:
             print("ikbench: interrupted before the run started; nothing to resume", file=sys.stderr)
         return 130
@@ -329,9 +330,9 @@ def _run(args, cfg, out: Path) -> int:
     except MemoryError:
         raise RunError(f"out of memory (--n {cfg.n}, --workers {cfg.workers}); " + resume_advice(out)) from None
     for s in res.skipped:
-        print(f"note: skipped {s['solver']} on {s['robot']}: {s['reason']}", file=sys.stderr)
+        print(safe(f"note: skipped {s['solver']} on {s['robot']}: {s['reason']}"), file=sys.stderr)
     if res.already_complete:
-        print(f"run {out} is already complete; nothing to do", file=sys.stderr)
+        print(safe(f"run {out} is already complete; nothing to do"), file=sys.stderr)
     print(table.report(out))
-    print(f"wrote {out} ({res.trials} trials in {time.monotonic() - t0:.1f} s)", file=sys.stderr)
+    print(safe(f"wrote {out} ({res.trials} trials in {time.monotonic() - t0:.1f} s)"), file=sys.stderr)
     return 0

@@ -1,8 +1,36 @@
-"""How numbers and tables look in every report: one time formatter, one text-table renderer."""
+"""How numbers and tables look in every report: one time formatter, one text-table renderer, one escaper.
+
+Text that comes from a benchmark file, a label, a model file or a path reaches the terminal through
+:func:`safe`: its control characters escaped, so that it can neither clear the screen, set the window
+title, move the cursor nor start a line of its own.
+"""
 
 from __future__ import annotations
 
 import math
+import re
+
+# C0 controls (newlines and escape sequences included), DEL, C1 controls, the line and paragraph separators
+# and the bidirectional embeddings, overrides and isolates (which reorder what follows them on the line).
+_UNSAFE = re.compile("[\x00-\x1f\x7f-\x9f\u061c\u200e\u200f\u2028\u2029\u202a-\u202e\u2066-\u2069]")
+_NAMED = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
+
+
+def _escape(m) -> str:
+    c = m.group(0)
+    o = ord(c)
+    return _NAMED.get(c) or (f"\\x{o:02x}" if o < 0x100 else f"\\u{o:04x}")
+
+
+def safe(text) -> str:
+    """``text`` fit for one line of a terminal: every control character escaped (``\\x1b``, ``\\n``, ``\\u202e``)."""
+    s = str(text)
+    return _UNSAFE.sub(_escape, s) if _UNSAFE.search(s) else s
+
+
+def safe_lines(text) -> str:
+    """Lines of text, each made :func:`safe` (the newlines between them kept)."""
+    return "\n".join(safe(line) for line in str(text).split("\n"))
 
 
 def to_float(x) -> float:
@@ -33,7 +61,8 @@ def time_text(seconds, sep: str = "", micro: str = "us", missing: str = "-") -> 
 def text_table(head, rows, right=(), rule: bool = False) -> str:
     """A fixed-width text table: columns padded to their widest cell, left-aligned except the
     column indices in ``right``; ``rule`` draws a line of dashes under the header."""
-    rows = [tuple(str(c) for c in r) for r in rows]
+    rows = [tuple(safe(c) for c in r) for r in rows]
+    head = [safe(h) for h in head]
     widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(head)]
 
     def line(cells):

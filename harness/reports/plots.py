@@ -26,6 +26,7 @@ from __future__ import annotations
 import io
 import math
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -67,6 +68,8 @@ def _pyplot():
         matplotlib.use("Agg")
         import matplotlib.pyplot
 
+        # A label's character without a glyph is drawn as a box; the warning would print the raw character.
+        warnings.filterwarnings("ignore", message="Glyph .* missing from font", category=UserWarning)
         plt = matplotlib.pyplot
     return plt
 

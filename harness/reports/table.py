@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..rundir.reader import RunDir
 from ..task import suites
-from .fmt import text_table
+from .fmt import safe, text_table
 
 REPORT_COLUMNS = (  # (header, summary column, kind)
     ("robot", "robot", "str"), ("solver", "solver", "str"), ("suite", "suite", "str"), ("n", "n", "int"),
@@ -78,12 +78,16 @@ def report(run_dir) -> str:
         protocol += f" ({meta.arg('searches', '?')} per target)"
     elif protocol == "time":
         protocol += f" ({meta.arg('budget_ms', '?')} ms per target)"
-    head = (f"run {d.path}: seed {meta.arg('seed', '?')}, n {meta.arg('n', '?')}, start {meta.arg('start', '?')}, "
+    run_suites = meta.arg("suites", [])
+    sim_only = bool(run_suites) and isinstance(run_suites, list) and all(suites.is_sim(str(x)) for x in run_suites)
+    n = "" if sim_only and meta.arg("sim_n") is not None else f"n {meta.arg('n', '?')}, "  # a sim-only run has episodes
+    head = (f"run {d.path}: seed {meta.arg('seed', '?')}, {n}start {meta.arg('start', '?')}, "
             f"tol_pos {meta.arg('tol_pos', '?')} m, tol_rot {meta.arg('tol_rot', '?')} rad, protocol {protocol}; "
             f"success = pose within tolerance and q inside the limits")
-    notes = [f"skipped {s.get('solver')} on {s.get('robot')}: {s.get('reason')}" for s in meta.skipped]
+    notes = [safe(f"skipped {s.get('solver')} on {s.get('robot')}: {s.get('reason')}") for s in meta.skipped]
     if meta.arg("sim_n") is not None:
         head += f"; sim suites: {meta.arg('sim_n')} episodes, {meta.arg('sim', '?')} mode"
+    head = safe(head)
     d.check_summary()  # every value a number, every row whole: RunError in one line if not
     rows = d.summary_dicts()
     point = [r for r in rows if not suites.is_sim(r["suite"])]

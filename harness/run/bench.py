@@ -55,6 +55,7 @@ from solvers import fast
 from solvers.base import stack_targets
 
 from ..rundir.io import AtomicWriter, check_target, csv_line
+from ..reports.fmt import safe_lines
 from ..rundir.stats import wilson
 from ..task import suites
 from ..task.check import Checker
@@ -467,7 +468,7 @@ def run(robot_names, solver_names=None, out=None, **kw) -> dict:
         solver_names = [FAST, ANALYTIC] + peers
     made = [_make(s) for s in solver_names]
     missing = [n for n in solvers.GROUPS["peers"]() if not solvers.available(n)[0]]
-    p = lambda *a: print(*a, file=out, flush=True)  # noqa: E731
+    p = lambda *a: print(*(safe_lines(x) for x in a), file=out, flush=True)  # noqa: E731  (labels escaped)
     p(f"# ikbench bench  ({platform.processor() or platform.machine()}, python {platform.python_version()}, "
       f"numpy {np.__version__})")
     p(f"start: {load_text()}")

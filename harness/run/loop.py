@@ -42,6 +42,7 @@ from pathlib import Path
 
 from robots.errors import RunError
 
+from ..reports.fmt import safe
 from ..rundir.io import AtomicWriter, NoFile, discard_pending, fmt, remove_stale_tmp
 from ..rundir.lock import LOCK, RunLock
 from ..rundir.meta import RunMeta
@@ -232,7 +233,7 @@ def _session(cfg, out: Path, resume: bool, progress: bool, executor, combos, met
     if resume:
         journal.recover()
         for note in journal.check(combos, cfg):
-            print(note, file=sys.stderr)
+            print(safe(note), file=sys.stderr)
     n_of = {c.index: cfg.n_for(c.suite) for c in combos}
     units = Units(combos, cfg, lambda index: journal.done(index, n_of[index]), cfg.workers)
     remaining = units.remaining

@@ -6,6 +6,8 @@ import math
 import sys
 import time
 
+from ..reports.fmt import safe
+
 LOG_EVERY = 30.0  # [s] between progress lines when stderr is not a terminal
 
 
@@ -45,13 +47,15 @@ class Progress:
     def advance(self, n: int = 1, text: str | None = None):
         self.done += n
         if self.p is not None:
-            self.p.update(self.task, advance=n, **({"description": text} if text is not None else {}))
+            from rich.markup import escape  # a label's [brackets] are text, not rich markup
+
+            self.p.update(self.task, advance=n, **({"description": escape(safe(text))} if text is not None else {}))
         elif self.plain and time.monotonic() - self.last >= LOG_EVERY:
             self.last = now = time.monotonic()
             rate = self.done / max(now - self.t0, 1e-9)
             eta = (self.total - self.done) / rate if rate > 0 else math.inf
             print(f"ikbench run: {self.done}/{self.total} trials, {rate:.1f}/s, ETA {hms(eta)}"
-                  + (f" ({text})" if text else ""), file=sys.stderr, flush=True)
+                  + (f" ({safe(text)})" if text else ""), file=sys.stderr, flush=True)
 
     def close(self):
         if self.p is not None:

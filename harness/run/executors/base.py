@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Protocol
 
 from ...rundir.io import open_append
+from ...reports.fmt import safe
 from ...rundir.meta import RunMeta
 from ...task import suites
 from ..config import WARMUP_LIMIT, RunConfig
@@ -58,7 +59,7 @@ class Session:
         seen = self.__dict__.setdefault("_notes", set())
         if key not in seen:
             seen.add(key)
-            print(text, file=sys.stderr)
+            print(safe(text), file=sys.stderr)
 
     @property
     def output_log(self) -> Path:
