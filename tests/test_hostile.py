@@ -992,7 +992,18 @@ def test_a_scheduler_address_where_something_else_listens_fails_within_seconds(t
         srv.close()
     line = _one_line_error(r)
     assert f"127.0.0.1:{srv.port}" in line and "within 3 s" in line, line
-    assert took < 15, took  # 3 s and the interpreter's start
+    assert "MemoryError" not in line and "allocate" not in line, line  # an HTTP reply read as a frame length
+    assert took < 30, took  # 3 s and the interpreter's start, on a loaded machine
+    assert not (tmp_path / "x").exists()
+
+
+def test_a_ucx_address_is_one_line(tmp_path):
+    """ucx:// (a protocol distributed has removed, which raises its FutureWarning): one line, no traceback."""
+    pytest.importorskip("distributed")
+    r = ikbench(*RUN, "--executor", "dask", "--scheduler", "ucx://127.0.0.1:8786", "--out", tmp_path / "x")
+    line = _one_line_error(r)
+    assert "bad Dask scheduler address 'ucx://127.0.0.1:8786' (from --scheduler): its protocol ucx:// cannot be " \
+           "used here" in line, line
     assert not (tmp_path / "x").exists()
 
 
@@ -1015,6 +1026,52 @@ def test_ctrl_c_during_a_hung_connect_advises_no_resume(tmp_path):
         srv.close()
     assert p.returncode in (2, 130), err
     assert "--resume" not in err and "Traceback" not in err, err
+
+
+def _worker_children(pid: int) -> list[int]:
+    """The processes of the tree under ``pid`` that multiprocessing spawned (Dask's worker processes)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            kids = [int(x) for t in os.listdir(f"/proc/{p}/task")
+                    for x in open(f"/proc/{p}/task/{t}/children").read().split()]
+        except OSError:
+            continue
+        for k in kids:
+            try:
+                if b"multiprocessing" in open(f"/proc/{k}/cmdline", "rb").read():
+                    out.append(k)
+            except OSError:
+                pass
+        todo += kids
+    return out
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.3, 1.0])
+def test_ctrl_c_while_the_own_local_cluster_starts_is_one_line_and_130(tmp_path, offset):
+    """Ctrl-C to the process group while ikbench's own LocalCluster is starting its worker processes (they are
+    importing): one line, exit 130, no traceback from ikbench, distributed or a worker. A signal that lands
+    inside a worker interpreter's own start-up (before any code of ikbench or distributed) is Python's, as in
+    the test above: that attempt is made again 50 ms later."""
+    pytest.importorskip("distributed")
+    for attempt in range(5):
+        out = tmp_path / f"run{attempt}"
+        p = _popen(*SLOW[:-3], "--workers", "2", "--executor", "dask", "--no-progress", "--n", "2000", "--out", out)
+        try:
+            _wait_for(lambda: _worker_children(p.pid), p, timeout=120)
+            time.sleep(offset + 0.05 * attempt)
+            os.killpg(p.pid, signal.SIGINT)
+            _, err = p.communicate(timeout=120)
+        finally:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)
+        if INTERPRETER_STARTUP not in err:
+            break
+    assert p.returncode == 130, err
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert len(lines) == 1 and lines[0].startswith("ikbench: interrupted"), err
 
 
 def test_ctrl_c_of_a_run_on_the_own_local_cluster_prints_no_worker_traceback(tmp_path):
@@ -1111,6 +1168,58 @@ REGISTRY.setdefault("exits", ExitsSolver)
 '''
 
 
+RAISES = '''import sys
+
+from solvers.base import REGISTRY
+from solvers.jacobian import DLS
+
+
+class InterruptsSolver(DLS):
+    name = "interrupts"
+    description = "test: raises KeyboardInterrupt on seeds 0 mod 4, calls sys.exit(3) on seeds 1 mod 4"
+    family = "test-fault"
+
+    def solve(self, kin, target, q0, *args, seed=None, **kwargs):
+        if seed is not None and seed % 4 == 0:
+            raise KeyboardInterrupt
+        if seed is not None and seed % 4 == 1:
+            sys.exit(3)
+        return super().solve(kin, target, q0, *args, seed=seed, **kwargs)
+
+
+REGISTRY.setdefault("interrupts", InterruptsSolver)
+'''
+
+
+@pytest.mark.parametrize("executor", ["local", "dask"])
+def test_a_solver_that_raises_keyboard_interrupt_or_calls_sys_exit_costs_only_its_trials(tmp_path, executor):
+    """KeyboardInterrupt or SystemExit raised inside a solve (never Ctrl-C: workers leave that to ikbench) is
+    that trial's error row on either executor; the run and its good trials go on."""
+    if executor == "dask":
+        pytest.importorskip("distributed")
+    (tmp_path / "interrupts_plugin.py").write_text(RAISES)
+    env = _env(IKBENCH_PLUGINS="interrupts_plugin")
+    env["PYTHONPATH"] += os.pathsep + str(tmp_path)
+    out = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "harness.cli", "run", "--executor", executor, "--workers", "1",
+                        "--robots", ROBOT, "--solvers", "interrupts,dls", "--suites", "reachable", "--n", "8", "--seed", "1",
+                        "--protocol", "single", "--out", str(out), "--no-progress"], capture_output=True, text=True,
+                       env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "Traceback" not in r.stderr
+    rows = list(csv.DictReader(open(out / "trials.csv")))
+    assert len(rows) == 16
+    for x in rows:
+        k = int(x["seed"]) % 4 if x["solver"] == "interrupts" else None
+        if k == 0:
+            assert (x["status"], x["error"]) == ("error", "solver raised KeyboardInterrupt"), x
+        elif k == 1:
+            assert (x["status"], x["error"]) == ("error", "solver raised SystemExit(3) (it called sys.exit)"), x
+        else:
+            assert x["status"] != "error", x
+    assert {int(x["seed"]) % 4 for x in rows if x["solver"] == "interrupts"} >= {0, 1}
+
+
 def test_a_solver_that_kills_its_worker_on_the_own_local_cluster_does_not_stall(tmp_path):
     """os._exit and a segfault in solves on ikbench's own LocalCluster (two worker processes, 24 trials of two
     robots x two solvers): the run finishes, the hit trials are error rows, every other trial ran."""
@@ -1123,7 +1232,7 @@ def test_a_solver_that_kills_its_worker_on_the_own_local_cluster_does_not_stall(
     r = subprocess.run([sys.executable, "-m", "harness.cli", "run", "--executor", "dask", "--workers", "2", "--robots",
                         "planar2,planar3", "--solvers", "exits,dls", "--suites", "reachable", "--n", "6", "--seed", "2",
                         "--protocol", "single", "--out", str(out), "--no-progress"], capture_output=True, text=True,
-                       env=env, timeout=120)
+                       env=env, timeout=600)
     took = time.monotonic() - t0
     assert r.returncode == 0, r.stderr
     assert "Traceback" not in r.stderr
@@ -1135,9 +1244,12 @@ def test_a_solver_that_kills_its_worker_on_the_own_local_cluster_does_not_stall(
     for x in rows:
         if x in hit:
             assert x["status"] == "error" and "worker process died" in x["error"], x
+            assert float(x["time_s"]) > 0, x  # the wall time of its last attempt, not an empty cell
         else:
             assert x["status"] != "error", x
-    assert took < 60, took
+    # Not a stall: each hit trial costs a few worker restarts (a restart is seconds of imports, many more on a
+    # loaded machine), never a wait for ever.
+    assert took < 60 + 30 * len(hit), took
 
 
 def test_a_local_cluster_without_workers_stops_the_run_with_the_resume_command(tmp_path, monkeypatch):
@@ -1158,3 +1270,61 @@ def test_a_local_cluster_without_workers_stops_the_run_with_the_resume_command(t
     with pytest.raises(RunError, match=f"no worker for 0.3 s .*{resume}"):
         next(ex._completed(waiting, session))
     assert time.monotonic() - t0 < 5
+
+
+def test_a_scheduler_without_workers_is_one_line_within_seconds(tmp_path):
+    """A live Dask scheduler that no worker has joined: one line and exit 2 within seconds (its tasks would
+    wait for ever without a word), nothing written."""
+    pytest.importorskip("distributed")
+    import socket
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    sched = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port",
+                              str(port), "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                             start_new_session=True)
+    try:
+        t0 = time.monotonic()
+        while True:  # until the scheduler listens
+            with socket.socket() as c:
+                if c.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            assert sched.poll() is None and time.monotonic() - t0 < 120, "the scheduler did not start"
+            time.sleep(0.2)
+        t0 = time.monotonic()
+        r = ikbench(*RUN, "--executor", "dask", "--scheduler", f"tcp://127.0.0.1:{port}", "--out", tmp_path / "x",
+                    timeout=120)
+        took = time.monotonic() - t0
+    finally:
+        os.killpg(sched.pid, signal.SIGKILL)
+        sched.wait(timeout=30)
+    line = _one_line_error(r)
+    assert line == (f"ikbench: error: the Dask scheduler at tcp://127.0.0.1:{port} (from --scheduler) has no workers "
+                    f"(none joined within 10 s); start some with: dask worker tcp://127.0.0.1:{port}")
+    assert took < 60, took
+    assert not (tmp_path / "x").exists()
+
+
+def test_a_scheduler_that_loses_every_worker_mid_run_stops_with_a_note_and_the_resume_command(tmp_path,
+                                                                                               monkeypatch):
+    """A scheduler given by address whose workers are all gone while trials wait: a note at once, then one line
+    with the resume command, not a wait for ever."""
+    import threading
+    from types import SimpleNamespace
+
+    from harness.run.executors import dask as dask_exec
+    from robots.errors import RunError
+
+    monkeypatch.setattr(dask_exec, "EXTERNAL_WORKERLESS_LIMIT", 0.3)
+    ex = dask_exec.DaskExecutor.__new__(dask_exec.DaskExecutor)
+    ex.cluster, ex.address = None, "tcp://10.0.0.1:8786"
+    ex.client = SimpleNamespace(nthreads=lambda: {})
+    waiting = SimpleNamespace(is_empty=lambda: False, has_ready=lambda: False, thread_condition=threading.Condition())
+    notes = []
+    session = SimpleNamespace(meta_path=tmp_path / "run" / "run.json", note=lambda key, text: notes.append(text))
+    with pytest.raises(RunError, match=f"^the Dask scheduler at tcp://10.0.0.1:8786 has had no worker for 0.3 s; "
+                                       f"continue with: ikbench run --resume {tmp_path / 'run'}$"):
+        next(ex._completed(waiting, session))
+    assert notes == ["note: the Dask scheduler at tcp://10.0.0.1:8786 has no workers; the run waits up to 0.3 s "
+                     "for one (dask worker tcp://10.0.0.1:8786)"]

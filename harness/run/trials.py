@@ -347,8 +347,8 @@ def warm_up(ctx: Context, trial, cfg: RunConfig) -> float:
                 solver, cap = s.own
                 solver.solve(ctx.kin, trial.target, np.array(trial.q0, dtype=float), cfg.tol_pos, cfg.tol_rot,
                              cap, seed=None)
-    except Exception:  # noqa: BLE001 (the trial itself will record what goes wrong)
-        pass
+    except (Exception, KeyboardInterrupt, SystemExit):  # noqa: BLE001 (the trial itself records what goes wrong;
+        pass  # a worker never gets Ctrl-C, so a KeyboardInterrupt or sys.exit here is the solver's own)
     finally:
         ctx.tick = tick
     return time.perf_counter() - t0

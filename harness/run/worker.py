@@ -37,6 +37,13 @@ def share_cores(workers: int) -> None:
     numba.set_num_threads(min(share, numba.config.NUMBA_NUM_THREADS))
 
 
+def _exit_text(e: BaseException) -> str:
+    """KeyboardInterrupt, or SystemExit with its code (what ``sys.exit(3)`` raises)."""
+    if isinstance(e, SystemExit):
+        return f"SystemExit({e.code!r}) (it called sys.exit)"
+    return one_line(e)
+
+
 class WorkerState:
     """One worker's state for a run.
 
@@ -146,6 +153,8 @@ class WorkerState:
                         raise
                     except Exception as e:  # a malformed result (no q, a history of the wrong shape)
                         row, h, f = trial_row(combo, trial, error=f"solver result unusable: {one_line(e)}"), [], []
+                    except (KeyboardInterrupt, SystemExit) as e:  # the solver's own: Ctrl-C never reaches a worker
+                        row, h, f = trial_row(combo, trial, error=f"solver raised {_exit_text(e)}"), [], []
                 send(msg.Row(idx, row, h, f))
                 pending.pop(0)
         except (OSError, EOFError):

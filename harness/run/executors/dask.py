@@ -21,9 +21,11 @@ How a run goes on Dask:
 
 Faults: a task whose worker process dies is run again by the scheduler on another worker
 (Dask reschedules the tasks of a lost worker), so killing a worker loses no trials. A task
-that kills ``allowed-failures + 1`` workers (the scheduler's ``KilledWorker``) is split into
-one task per trial; a single trial that still kills its workers is recorded as an error row,
-so a trial that crashes its worker costs only itself and the run finishes. On ikbench's own
+that kills ``allowed-failures + 1`` workers (the scheduler's ``KilledWorker``; on our own
+LocalCluster at once, since each worker runs one task at a time and so the task it ran is the one
+to blame) is split into one task per trial; a single trial that still kills its workers is
+recorded as an error row (its time_s the wall time of its last attempt), so a trial that crashes
+its worker costs only itself and a few worker restarts, and the run finishes. On ikbench's own
 LocalCluster the nannies restart their workers however often they die (see LOCAL_CONFIG); should the
 cluster still be left without a worker, the run stops with the resume command. A solve that
 ignores its deadline past the hard limit (timeout + max(grace, timeout), as locally) is
@@ -36,10 +38,12 @@ same arguments give the same trials.csv apart from the time columns on either ex
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
 import queue
+import signal
 import threading
 import time
 import uuid
@@ -56,7 +60,7 @@ from .base import Session, Watch
 
 ADDRESS_ENV = "DASK_SCHEDULER_ADDRESS"
 CONNECT_TIMEOUT = 3.0  # [s] to reach the scheduler before giving up with exit code 2
-LOCAL_ALLOWED_FAILURES = 2  # a task may lose this many workers of our own LocalCluster before KilledWorker
+LOCAL_ALLOWED_FAILURES = 0  # a task that loses a worker of our own LocalCluster is KilledWorker at once (see run())
 SINGLE_ATTEMPTS = 2  # submissions of a lone trial that ends in KilledWorker before it is recorded as an error
 # One task in flight per worker thread (scheduler-side queuing), so that a worker that dies had only the
 # task it was running: Dask then blames that task alone (it marks every task processing on a lost worker).
@@ -69,10 +73,47 @@ LOCAL_CONFIG = {"distributed.scheduler.allowed-failures": LOCAL_ALLOWED_FAILURES
                 "distributed.scheduler.worker-saturation": 1.0,
                 "distributed.deploy.lost-worker-timeout": "3650d"}
 WORKERLESS_LIMIT = 20.0  # [s] our LocalCluster without a worker while trials wait: the run stops with a message
+WORKER_WAIT = 10.0  # [s] for a first worker to join a scheduler given by address, before anything is written
+EXTERNAL_WORKERLESS_LIMIT = 60.0  # [s] a scheduler given by address without a worker while trials wait
 IN_FLIGHT_PER_THREAD = 2  # tasks submitted per worker thread at a time
 POOL_CLOSED = "ConnectionPool is closed"  # distributed's error of a worker that closes while its nanny restarts it
 NETWORK_SCHEMES = ("tcp", "tls", "ws", "wss")  # the schemes of a scheduler in another process
 INSTALL_HINT = "pip install 'ikbench[distributed]'"
+
+
+WORKER_SITE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "worker_site")
+
+
+def worker_environ() -> dict:
+    """Make the worker processes of our LocalCluster ignore Ctrl-C from their first import: its folder
+    ``worker_site`` first on PYTHONPATH, and ``IKBENCH_DASK_WORKER=1`` (what its sitecustomize looks for),
+    in this process's environment, which the nannies' spawned workers inherit. Returns the environment as it
+    was (``close`` puts it back)."""
+    old = dict(os.environ)
+    os.environ["PYTHONPATH"] = os.pathsep.join([WORKER_SITE] + [p for p in old.get("PYTHONPATH", "").split(
+        os.pathsep) if p])
+    os.environ["IKBENCH_DASK_WORKER"] = "1"
+    return old
+
+
+@contextlib.contextmanager
+def sigint_held():
+    """Ctrl-C held for the duration of the block (what starts our LocalCluster must not be interrupted half-way:
+    its atexit handler then closes a half-made cluster with a traceback), then acted on.
+
+    The handler only records the signal while the block runs; the recorded Ctrl-C is raised when it ends.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got = []
+    old = signal.signal(signal.SIGINT, lambda signum, frame: got.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+        if got and callable(old):
+            old(signal.SIGINT, None)
 
 
 def require():
@@ -100,12 +141,18 @@ def scheduler_address(cfg: RunConfig, environ=None) -> tuple[str | None, str]:
     return None, "LocalCluster"
 
 
+def _short(text: str, limit: int = 160) -> str:
+    return text if len(text) <= limit else text[:limit].rsplit(" ", 1)[0] + " ..."
+
+
 def check_address(address: str, source: str = "--scheduler") -> None:
     """Parse a scheduler address (scheme, host and port) without connecting.
 
     Raises:
         RunError: a malformed address or an unknown scheme, with distributed's reason.
     """
+    import warnings
+
     from distributed.comm.addressing import parse_address
     from distributed.comm.registry import get_backend
 
@@ -114,9 +161,15 @@ def check_address(address: str, source: str = "--scheduler") -> None:
         if scheme == "inproc":
             raise ValueError("inproc:// names a scheduler inside one process, which ikbench cannot reach; "
                              f"use {' or '.join(s + '://host:port' for s in NETWORK_SCHEMES)}")
-        get_backend(scheme).get_address_host(loc)
+        with warnings.catch_warnings():  # a removed protocol (ucx://) warns, then raises its FutureWarning
+            warnings.simplefilter("ignore")
+            get_backend(scheme).get_address_host(loc)
     except (ValueError, TypeError) as e:
         raise RunError(f"bad Dask scheduler address {address!r} (from {source}): {' '.join(str(e).split())}") from None
+    except Exception as e:  # noqa: BLE001 (a backend that is gone or broken: ucx:// without distributed-ucxx)
+        raise RunError(f"bad Dask scheduler address {address!r} (from {source}): its protocol {scheme}:// cannot be "
+                       f"used here ({_short(one_line(e))}); use "
+                       f"{' or '.join(s + '://host:port' for s in NETWORK_SCHEMES)}") from None
 
 
 def connect(distributed, address: str, source: str):
@@ -180,8 +233,10 @@ def connect(distributed, address: str, source: str):
                        f"(something else listens there?){hint}")
     if isinstance(e, (OSError, TimeoutError)) and not isinstance(e, ConnectionResetError):
         why = ""
+    elif isinstance(e, (MemoryError, OverflowError)):  # a frame length read from bytes that are no Dask message
+        why = ": what answered is not a Dask scheduler (it sent no Dask message)"
     else:
-        why = f": what answered is not a Dask scheduler ({type(e).__name__}: {one_line(e)[:120]})"
+        why = f": what answered is not a Dask scheduler ({_short(one_line(e))})"
     raise RunError(f"cannot reach a Dask scheduler at {address} (from {source}) within {CONNECT_TIMEOUT:g} s"
                    f"{why}{hint}")
 
@@ -199,8 +254,6 @@ def dask_setup(worker) -> None:
       closed, "ConnectionPool is closed") ends the worker as a clean close would; it no longer escapes to
       the worker process's top level, where multiprocessing prints it as a traceback on the terminal.
     """
-    import signal
-
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     logging.getLogger("distributed").setLevel(logging.CRITICAL)
@@ -349,8 +402,20 @@ def run_chunk(cfg_dict: dict, modules: list[str], combo: tuple, indices: list[in
 
     def work():
         _CAPTURE[threading.get_ident()] = captured
+        reported: set = set()
+
+        def send(m):
+            if isinstance(m, (msg.Row, msg.Lost)):
+                reported.add(m.index)
+            msgs.put(m)
+
         try:
-            st.run_unit(Combo(*combo), indices, msgs.put, lambda: msgs.put(msg.Tick()))
+            st.run_unit(Combo(*combo), indices, send, lambda: msgs.put(msg.Tick()))
+        except BaseException as e:  # noqa: BLE001 (whatever ends the unit thread costs only its own trials)
+            text = f"harness error: {one_line(e)}"
+            for idx in indices:
+                if idx not in reported:
+                    msgs.put(msg.Lost(idx, text))
         finally:
             msgs.put(end)
             del _CAPTURE[threading.get_ident()]
@@ -417,27 +482,59 @@ class DaskExecutor:
             import dask
 
             self._config = dask.config.set(LOCAL_CONFIG)  # restored by close()
+            self._environ = worker_environ()  # restored by close()
             try:
-                # Its scheduler and nannies log a worker that a solver killed (a closed stream, with a
-                # traceback) at ERROR; the run records that trial as an error row of its own.
-                self.cluster = distributed.LocalCluster(n_workers=cfg.workers, threads_per_worker=1, processes=True,
-                                                        dashboard_address=":0", silence_logs=logging.CRITICAL,
-                                                        preload=[__name__])  # dask_setup, in every worker
-            except BaseException:
-                self._config.__exit__(None, None, None)
+                with sigint_held():
+                    # Its scheduler and nannies log a worker that a solver killed (a closed stream, with a
+                    # traceback) at ERROR; the run records that trial as an error row of its own.
+                    self.cluster = distributed.LocalCluster(n_workers=cfg.workers, threads_per_worker=1,
+                                                            processes=True, dashboard_address=":0",
+                                                            silence_logs=logging.CRITICAL,
+                                                            preload=[__name__])  # dask_setup, in every worker
+                    self.client = distributed.Client(self.cluster, set_as_default=False)
+            except BaseException:  # a failure, or the Ctrl-C held while the cluster started: close it, quietly
+                with sigint_held():
+                    self._client_log.setLevel(logging.CRITICAL)
+                    try:
+                        self.close()
+                    except Exception:  # noqa: BLE001 (the interruption or the failure is what is reported)
+                        pass
                 raise
-            self.client = distributed.Client(self.cluster, set_as_default=False)
             self.address = self.cluster.scheduler_address
             self._client_log.setLevel(logging.CRITICAL)
             return
         check_address(self.address, self.source)
         self.client = connect(distributed, self.address, self.source)
         self._client_log.setLevel(logging.CRITICAL)
+        self._wait_for_a_worker()
+
+    def _wait_for_a_worker(self) -> None:
+        """RunError (before anything is written) when no worker joins the scheduler within WORKER_WAIT: its
+        tasks would wait for ever, without a line."""
+        deadline = time.monotonic() + WORKER_WAIT
+        while not self._has_workers():
+            if time.monotonic() > deadline:
+                self.close()
+                raise RunError(f"the Dask scheduler at {self.address} (from {self.source}) has no workers (none "
+                               f"joined within {WORKER_WAIT:g} s); start some with: dask worker {self.address}")
+            time.sleep(0.2)
+
+    def _has_workers(self) -> bool:
+        """Whether the cluster has a worker now (a scheduler that cannot be asked counts as having one: its
+        loss is reported by the tasks)."""
+        if self.cluster is not None:
+            return bool(self.cluster.scheduler_info.get("workers"))
+        try:
+            return bool(self.client.nthreads())
+        except Exception:  # noqa: BLE001
+            return True
 
     def close(self) -> None:
         """Disconnect, and stop the LocalCluster if this executor started it."""
         try:
-            self.client.close()
+            client, self.client = getattr(self, "client", None), None
+            if client is not None:
+                client.close()
         finally:
             try:
                 if self.cluster is not None:
@@ -447,6 +544,10 @@ class DaskExecutor:
                 if self._config is not None:
                     self._config.__exit__(None, None, None)
                     self._config = None
+                if getattr(self, "_environ", None) is not None:
+                    os.environ.clear()
+                    os.environ.update(self._environ)
+                    self._environ = None
                 self._client_log.setLevel(self._client_level)
 
     def restart(self, address: str) -> str:
@@ -464,9 +565,12 @@ class DaskExecutor:
         return max(1, sum(self.client.nthreads().values()))
 
     def _completed(self, finished, s: Session):
-        """The futures of ``finished`` as they complete; on our own LocalCluster, a RunError (with the resume
-        command) when it has had no worker for WORKERLESS_LIMIT while trials wait, rather than a wait for ever."""
+        """The futures of ``finished`` as they complete; a RunError (with the resume command) when the cluster
+        has had no worker while trials wait for WORKERLESS_LIMIT (our own LocalCluster) or
+        EXTERNAL_WORKERLESS_LIMIT (a scheduler given by address, after a note), rather than a wait for ever."""
         since = None
+        own = self.cluster is not None
+        limit = WORKERLESS_LIMIT if own else EXTERNAL_WORKERLESS_LIMIT
         while not finished.is_empty():
             if finished.has_ready():
                 yield from finished.next_batch(block=False)
@@ -477,14 +581,17 @@ class DaskExecutor:
                     finished.thread_condition.wait(0.5)
             if finished.has_ready():
                 continue
-            if self.cluster is None or self.cluster.scheduler_info.get("workers"):
+            if self._has_workers():
                 since = None
             elif since is None:
                 since = time.monotonic()
-            elif time.monotonic() - since > WORKERLESS_LIMIT:
-                raise RunError(f"the Dask LocalCluster has had no worker for {WORKERLESS_LIMIT:g} s (its worker "
-                               f"processes die and are not restarted); continue with: ikbench run --resume "
-                               f"{s.meta_path.parent}")
+                if not own:
+                    s.note(f"workerless {since}", f"note: the Dask scheduler at {self.address} has no workers; the "
+                                                  f"run waits up to {limit:g} s for one (dask worker {self.address})")
+            elif time.monotonic() - since > limit:
+                what = ("the Dask LocalCluster has had no worker for {:g} s (its worker processes die and are not "
+                        "restarted)" if own else f"the Dask scheduler at {self.address} has had no worker for {{:g}} s")
+                raise RunError(f"{what.format(limit)}; continue with: ikbench run --resume {s.meta_path.parent}")
 
     def run(self, s: Session) -> None:
         """Submit the units, journal the rows as tasks finish, retry what a dead worker lost."""
@@ -511,13 +618,14 @@ class DaskExecutor:
                             f"ikbench run --resume {s.meta_path.parent}")
 
         def submit(combo, indices, attempts=0):
+            t_submit = time.monotonic()
             try:
                 f = self.client.submit(run_chunk, cfg_dict, s.modules,
                                        (combo.index, combo.robot, combo.solver, combo.suite), list(indices), token,
                                        pure=False)
             except OSError as e:  # distributed's CommClosedError is one
                 raise lost(one_line(e)) from None
-            pending[f] = (combo, list(indices), attempts)
+            pending[f] = (combo, list(indices), attempts, t_submit)
             finished.add(f)
 
         def refill():
@@ -527,7 +635,7 @@ class DaskExecutor:
         refill()
         try:
             for f in self._completed(finished, s):
-                combo, indices, attempts = pending.pop(f)
+                combo, indices, attempts, t_submit = pending.pop(f)
                 if f.status == "finished":
                     try:
                         res = f.result()
@@ -572,7 +680,8 @@ class DaskExecutor:
                         submit(combo, indices, attempts + 1)
                     else:
                         s.lost(combo, indices[0], "worker process died while running this trial, "
-                                                  "on every worker Dask retried it on")
+                                                  "on every worker Dask retried it on",
+                               time_s=time.monotonic() - t_submit)
                 s.journal.flush()
                 refill()
         finally:
