@@ -695,6 +695,32 @@ def test_a_row_with_a_cell_too_many_is_counted_right(tmp_path, reference):
         rundir.RunDir.open(d).trial_times()
 
 
+@pytest.mark.skipif(not HAVE_PLOTS, reason="the plots extra is not installed (pip install '.[plots]')")
+def test_plot_and_html_of_a_run_without_a_timed_solve(tmp_path, reference):
+    """Every trial an error without a time (what a Dask run whose every trial killed its worker leaves): the
+    figures that can be drawn are, the speed figure is skipped with the reason, no traceback."""
+    d = tmp_path / "untimed"
+    shutil.copytree(reference, d)
+
+    def blank(columns):
+        def edit(h, rows):
+            for r in rows[1:]:
+                for c in columns:
+                    if c in h:
+                        r[h.index(c)] = ""
+        return edit
+
+    _edit_csv(d / "trials.csv", blank(rundir.TIME_COLUMNS))
+    _edit_csv(d / "summary.csv", blank(rundir.SUMMARY_TIME_COLUMNS))
+    r = ikbench("plot", d, "--no-animation")
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
+    assert "skipped speed_success.png: no group has a timed solve" in r.stdout, r.stdout
+    assert (d / "convergence.png").stat().st_size > 0
+    r = ikbench("report", d, "--html")
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
+    assert (d / "report.html").stat().st_size > 0
+
+
 class _Tmpfs:
     """A small tmpfs at ``path`` (root only), unmounted by :meth:`close`."""
 

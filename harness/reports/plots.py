@@ -188,8 +188,9 @@ def _legend(fig, colours: dict[str, tuple], used: list[str], extra=()):
     """One legend for the whole figure, under the panels; then lay the panels out above it."""
     handles = [plt.Line2D([], [], color=colours[s], marker="o", linestyle="-", label=s) for s in used]
     handles += list(extra)
-    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), LEGEND_COLUMNS), frameon=False,
-               fontsize=9, bbox_to_anchor=(0.5, 0.0))
+    if handles:  # a figure whose panels are all empty has no legend
+        fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), LEGEND_COLUMNS), frameon=False,
+                   fontsize=9, bbox_to_anchor=(0.5, 0.0))
     fig.tight_layout(rect=(0, fig._ikbench_legend_h / fig.get_figheight(), 1, 1))
 
 
@@ -380,6 +381,9 @@ def speed_success_figure(run: RunData) -> Figure:
                 if row.solver not in used:
                     used.append(row.solver)
             _log_axis(ax, "x", g["time_median_s"])
+    if not used:
+        plt.close(fig)
+        raise RunError("no group has a timed solve (every trial was an error without a time)")
     n = int(s["n"].max())
     fig.suptitle(f"Speed against success (up to {n} trials per point; top left is best)", fontsize=12)
     _legend(fig, colours, sorted(used))
