@@ -602,14 +602,17 @@ def test_gate_rules_that_are_a_directory_say_so(tmp_path, plugin_run):
     assert line == f"ikbench: error: rules {tmp_path / 'rules.toml'}: is a FIFO, not a regular file"
 
 
-def test_a_plugin_that_exits_at_import_is_one_line(tmp_path):
-    (tmp_path / "exits_at_import.py").write_text("import sys\nsys.exit(3)\n")
+@pytest.mark.parametrize("call,text", [("sys.exit(3)", "sys.exit(3)"), ("os._exit(0)", "os._exit(0)")])
+def test_a_plugin_that_exits_at_import_is_one_line(tmp_path, call, text):
+    """sys.exit, or os._exit (which would end ikbench at once with exit 0 and no line), at a plugin's import."""
+    (tmp_path / "exits_at_import.py").write_text(f"import os, sys\n{call}\n")
     env = _env(IKBENCH_PLUGINS="exits_at_import")
     env["PYTHONPATH"] += os.pathsep + str(tmp_path)
     r = subprocess.run([sys.executable, "-m", "harness.cli", *RUN, "--out", str(tmp_path / "x")],
                        capture_output=True, text=True, env=env, timeout=60)
     line = _one_line_error(r)
-    assert "cannot import plugin module 'exits_at_import' (from $IKBENCH_PLUGINS): it called sys.exit(3)" in line
+    assert f"cannot import plugin module 'exits_at_import' (from $IKBENCH_PLUGINS): it called {text} at import" in line
+    assert not (tmp_path / "x").exists()
 
 
 # --- compare, report and plot on bad files; a full or closed output -------------------------------
@@ -773,15 +776,20 @@ def test_plot_and_html_on_a_full_or_read_only_disk(tmpfs, reference, how):
 
 
 def test_standard_output_full_or_closed_is_exit_2(reference):
-    """Never exit 1 (a regression to compare and gate users) and no traceback."""
+    """Never exit 1 (a regression to compare and gate users), never 0 for help that was not written, and no
+    traceback."""
     with open("/dev/full", "w") as full:
-        for cmd in (["list"], ["compare", reference, reference, "--confirm", "0"], ["report", reference]):
+        for cmd in (["list"], ["compare", reference, reference, "--confirm", "0"], ["report", reference], ["--help"],
+                    ["run", "--help"]):
             r = subprocess.run([sys.executable, "-m", "harness.cli", *map(str, cmd)], stdout=full,
                                stderr=subprocess.PIPE, text=True, env=_env(), timeout=60)
             assert _one_line_error(r) == "ikbench: error: cannot write standard output: No space left on device"
     r = subprocess.run([sys.executable, "-m", "harness.cli", "report", str(reference)], stdout=subprocess.DEVNULL,
                        stderr=subprocess.PIPE, text=True, env=_env(), timeout=60,
                        preexec_fn=lambda: os.close(1))
+    assert "standard output is closed" in _one_line_error(r)
+    r = subprocess.run([sys.executable, "-m", "harness.cli", "--help"], stdout=subprocess.DEVNULL,
+                       stderr=subprocess.PIPE, text=True, env=_env(), timeout=60, preexec_fn=lambda: os.close(1))
     assert "standard output is closed" in _one_line_error(r)
 
 

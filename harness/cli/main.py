@@ -36,6 +36,13 @@ class Parser(argparse.ArgumentParser):
         print(f"ikbench: error: {safe(message)}", file=sys.stderr)
         sys.exit(2)
 
+    def _print_message(self, message, file=None):
+        """argparse's, without its silence on a failed write: ``--help > /dev/full`` is exit 2, not 0."""
+        if message:
+            if file is None:  # print_help to a standard output that is closed (>&-)
+                raise ValueError("standard output is closed")
+            file.write(message)
+
 
 def _value(v) -> str:
     return repr(v) if isinstance(v, str) else f"{v:g}" if isinstance(v, float) else str(v)
@@ -144,7 +151,23 @@ def main(argv=None) -> int:
 
 def _main(argv=None) -> int:
     ap = build_parser()
-    args = ap.parse_args(argv)
+    try:
+        try:
+            args = ap.parse_args(argv)
+        except SystemExit as e:  # --help printed, or a parse error (already one line)
+            if e.code not in (0, None):
+                return e.code if isinstance(e.code, int) else 2
+            if sys.stdout is not None:
+                sys.stdout.flush()  # --help > /dev/full: the help must have been written
+            return 0
+    except BrokenPipeError:  # `ikbench --help | head`
+        _discard_stdout()
+        return 0
+    except OSError as err:
+        _discard_stdout()
+        return error(f"cannot write standard output: {err.strerror or err}")
+    except (ValueError, AttributeError):  # standard output closed (>&-)
+        return error("standard output is closed; redirect it (> FILE, or > /dev/null to discard it)")
     if sys.stdout is None:  # started with standard output closed (>&-): the results would go nowhere
         return error("standard output is closed; redirect it (> FILE, or > /dev/null to discard it)")
     try:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import os
 from dataclasses import asdict, dataclass
@@ -228,6 +229,30 @@ def plugin_entry_points() -> list[str]:
     return [ep.value.replace(" ", "") for ep in sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name)]
 
 
+class _ProcessExit(BaseException):
+    """``os._exit`` called while a plugin module is imported (see :func:`_no_process_exit`)."""
+
+    def __init__(self, code):
+        super().__init__(code)
+        self.code = code
+
+
+@contextlib.contextmanager
+def _no_process_exit():
+    """``os._exit`` raises :class:`_ProcessExit` for the duration of the block: a plugin that calls it at
+    import would end ikbench at once, with its code (0: a run that "succeeded" without a line)."""
+    real = os._exit
+
+    def refuse(code):
+        raise _ProcessExit(code)
+
+    os._exit = refuse
+    try:
+        yield
+    finally:
+        os._exit = real
+
+
 def _import_plugin(m: str) -> None:
     module, _, attr = m.partition(":")
     obj = importlib.import_module(module)
@@ -248,10 +273,14 @@ def load_plugins(modules=None) -> list[str]:
         modules = list(dict.fromkeys(eps + env))
     for m in modules:
         try:
-            _import_plugin(m)
+            with _no_process_exit():
+                _import_plugin(m)
         except SystemExit as e:  # a plugin that exits at import must not end ikbench with its code
             raise InputError(f"cannot import plugin module {m!r} (from ${PLUGINS_ENV}): it called "
                              f"sys.exit({e.code!r}) at import") from None
+        except _ProcessExit as e:
+            raise InputError(f"cannot import plugin module {m!r} (from ${PLUGINS_ENV}): it called "
+                             f"os._exit({e.code!r}) at import") from None
         except Exception as e:
             src = f" (from {where[m]})" if m in where else ""
             raise InputError(f"cannot import plugin module {m!r}{src}: {type(e).__name__}: "
