@@ -216,3 +216,69 @@ def test_gymnasium_timelimit_truncates_at_the_registered_horizon():
     for k in range(1, 6):
         _, _, terminated, truncated, _ = env.step(np.zeros(2))
         assert not terminated and truncated == (k == 5)
+
+
+@pytest.mark.parametrize("action,message", [
+    ([np.inf, 0.0], "action must be finite, got [inf, 0.0]"),
+    ([-np.inf, 0.0], "action must be finite, got [-inf, 0.0]"),
+    ([np.nan, 0.0], "action must be finite, got [nan, 0.0]"),
+    ([1j, 0.0], "action must be 2 real numbers, got complex128 values"),
+    (["a", "b"], "action must be 2 real numbers, got <U1 values"),
+    ([0.0, 0.0, 0.0], "action must be 2 numbers (one per joint), got shape (3,)"),
+])
+def test_a_step_that_is_not_real_finite_numbers_is_refused_and_changes_nothing(action, message):
+    """An infinite step is refused as NaN is (not clipped silently into the box), and so are complex numbers,
+    text and the wrong number of joints; the arm stays where it was."""
+    env = ReachEnv("planar2", mode="kinematic")
+    env.reset(seed=0)
+    q = env.q.copy()
+    with pytest.raises(InputError) as e:
+        env.step(np.array(action))
+    assert str(e.value).startswith(message), str(e.value)
+    np.testing.assert_array_equal(env.q, q)
+
+
+def test_reset_options_are_checked():
+    """A non-dict, an unknown key and values of the wrong type are InputErrors naming what is valid."""
+    env = ReachEnv("planar2")
+    for options, message in ((5, "reset options must be a dict (keys: trial, index, target, q0), got 5"),
+                             ({"q_0": [0, 0]}, "unknown reset option 'q_0'; known: index, q0, target, trial; did "
+                                               "you mean 'q0'?"),
+                             ({"index": -1}, "reset option index must be an integer >= 0, got -1"),
+                             ({"index": "2"}, "reset option index must be an integer >= 0, got '2'"),
+                             ({"target": (0, 0, 0)}, "reset option target must be a robots.Pose, got (0, 0, 0)"),
+                             ({"trial": 3}, "reset option trial must be a harness.task.suites.Trial, got 3"),
+                             ({"q0": "ab"}, "reset option q0 must be numbers (one per joint), got 'ab'")):
+        with pytest.raises(InputError) as e:
+            env.reset(seed=0, options=options)
+        assert str(e.value) == message
+    env.reset(seed=0, options={"index": 1, "q0": [0.1, 0.2]})
+    np.testing.assert_allclose(env.q, [0.1, 0.2])
+
+
+def test_sim_time_counts_control_periods_in_kinematic_mode_too():
+    """Each step stands for one control period in either mode: sim_time = steps x CONTROL_DT."""
+    env = ReachEnv("planar2", mode="kinematic")
+    env.reset(seed=0)
+    for k in range(1, 6):
+        _, _, _, _, info = env.step(np.zeros(2))
+        assert env.sim_time == pytest.approx(k * CONTROL_DT) and info["sim_time"] == pytest.approx(k * CONTROL_DT)
+
+
+def test_making_and_closing_envs_does_not_grow_memory():
+    """make, reset, close 300 times after a warm-up: the resident memory stays flat (a robot the env loaded is
+    freed with it, not kept in a reference cycle holding MuJoCo's buffers until a late garbage collection)."""
+    def rss_mib() -> float:
+        return int(open("/proc/self/statm").read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+    def cycle(i):
+        env = gymnasium.make("ikbench/Reach-v0", robot="panda")
+        env.reset(seed=i)
+        env.close()
+
+    for i in range(60):
+        cycle(i)
+    before = rss_mib()
+    for i in range(300):
+        cycle(i)
+    assert rss_mib() - before < 4.0, (before, rss_mib())

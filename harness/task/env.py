@@ -6,7 +6,8 @@ period moves it, in ``kinematic`` or ``dynamic`` mode) and the reach task
 as dm_control keeps Physics, Task and Environment apart.
 
 Action: a joint step dq (dof,) [rad] per control period, a ``Box`` bounded by the robot's
-velocity limits times the control period. Actions outside the box are clipped.
+velocity limits times the control period. Actions outside the box are clipped; one that is not
+dof real finite numbers (NaN, an infinity, a complex number) is refused with InputError.
 
 The episode terminates when pos_err <= tol_pos and rot_err <= tol_rot (rotation ignored for
 position-only robots) at the last target. ``gymnasium.make("ikbench/Reach-v0")`` truncates it
@@ -39,6 +40,36 @@ MAX_EPISODE_STEPS = 400  # registered with the env: Gymnasium's TimeLimit trunca
 __all__ = ["CONTROL_DT", "MAX_EPISODE_STEPS", "MODES", "ReachEnv"]
 
 
+RESET_OPTIONS = ("trial", "index", "target", "q0")
+
+
+def _short(a) -> str:
+    text = np.array2string(np.asarray(a).reshape(-1)[:8], threshold=8)
+    return text if np.asarray(a).size <= 8 else text + " ..."
+
+
+def check_reset_options(options) -> None:
+    """InputError unless ``options`` of ``reset`` is None or a dict of RESET_OPTIONS of the right types."""
+    if options is None:
+        return
+    if not isinstance(options, dict):
+        raise InputError(f"reset options must be a dict (keys: {', '.join(RESET_OPTIONS)}), got {options!r}")
+    for key, v in options.items():
+        if key not in RESET_OPTIONS:
+            raise UnknownNameError("reset option", key, RESET_OPTIONS)
+        if key == "trial" and not isinstance(v, suites.Trial):
+            raise InputError(f"reset option trial must be a harness.task.suites.Trial, got {v!r}")
+        if key == "index" and (isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0):
+            raise InputError(f"reset option index must be an integer >= 0, got {v!r}")
+        if key == "target" and not isinstance(v, Pose):
+            raise InputError(f"reset option target must be a robots.Pose, got {v!r}")
+        if key == "q0":
+            try:
+                np.asarray(v, dtype=float)
+            except (TypeError, ValueError):
+                raise InputError(f"reset option q0 must be numbers (one per joint), got {v!r}") from None
+
+
 class ReachEnv(gym.Env):
     """Reach a target pose with a MuJoCo-simulated arm by joint steps.
 
@@ -65,7 +96,8 @@ class ReachEnv(gym.Env):
     def __init__(self, robot="panda", suite="reachable", mode="kinematic", tol_pos=1e-4, tol_rot=1e-3,
                  max_steps=MAX_EPISODE_STEPS, start="random", rot_weight=0.1, render_mode=None, width=480, height=360,
                  ee_site=None, track_pos=None, track_rot=None):
-        if isinstance(robot, (str, os.PathLike)):
+        self._own_robot = isinstance(robot, (str, os.PathLike))  # made here, so closed with the env
+        if self._own_robot:
             from ..run.specs import parse_robot
 
             robot = parse_robot(os.fspath(robot), ee=ee_site).load()
@@ -127,7 +159,12 @@ class ReachEnv(gym.Env):
         ``options`` may give ``trial`` (a ``suites.Trial`` of the env's suite, run as it is),
         ``index`` (the trial index the draw is for: the path shape or crossing of the sim suites),
         or ``target`` (a Pose) and ``q0`` (dof,) to override the draw.
+
+        Raises:
+            InputError: ``options`` is not a dict, names a key that is none of these, or gives one of
+                the wrong type (UnknownNameError for a key).
         """
+        check_reset_options(options)
         super().reset(seed=seed)
         q0 = self.task.draw(int(self.np_random.integers(0, 2**62)), options)
         self.physics.reset(q0)
@@ -135,9 +172,21 @@ class ReachEnv(gym.Env):
         return self.task.observe(self.physics.q, self.physics.sim_time)
 
     def step(self, action):
-        dq = np.clip(np.asarray(action, dtype=float).reshape(self.dof), self.action_space.low, self.action_space.high)
-        if not np.all(np.isfinite(dq)):
-            raise InputError(f"action must be finite, got {dq.tolist()}")
+        """One control period with the joint step ``action`` (dof,) [rad or m]: clipped into the action box.
+
+        Raises:
+            InputError: the action is not ``dof`` real finite numbers (NaN and infinities alike: an infinite
+                step is no step to clip, and a complex one has no meaning).
+        """
+        a = np.asarray(action)
+        if np.iscomplexobj(a) or a.dtype.kind not in "biuf":
+            raise InputError(f"action must be {self.dof} real numbers, got {a.dtype} values {_short(a)}")
+        if a.size != self.dof:
+            raise InputError(f"action must be {self.dof} numbers (one per joint), got shape {a.shape}")
+        a = a.astype(float).reshape(self.dof)
+        if not np.all(np.isfinite(a)):
+            raise InputError(f"action must be finite, got {a.tolist()}")
+        dq = np.clip(a, self.action_space.low, self.action_space.high)
         self.physics.advance(dq)
         self.steps += 1
         obs, reward, terminated, info = self.task.after_step(self.physics.q, self.physics.sim_time)
@@ -170,6 +219,10 @@ class ReachEnv(gym.Env):
         return self._renderer.render()
 
     def close(self):
+        """Free the renderer, and what the suites cached on a robot the env loaded itself (a reference cycle that
+        held MuJoCo's buffers until a late garbage collection: 130 to 225 MiB over 1,200 make, reset, close)."""
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        if self._own_robot:
+            suites.forget(self.robot)

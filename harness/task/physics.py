@@ -77,6 +77,7 @@ class ArmPhysics:
         if self.mode == "kinematic":
             self.q = np.clip(self.q + dq, self.lo, self.hi)
             self.data.qpos[self._qadr] = self.q
+            self.sim_time += CONTROL_DT  # the control period the step stands for, as in dynamic mode
             return
         d = self.data
         q0 = self.q

@@ -145,6 +145,16 @@ def _kin(robot):
     return k
 
 
+def forget(robot) -> None:
+    """Drop what this module cached on ``robot`` (its kinematics object refers back to the robot: a cycle that
+    only the garbage collector frees, late, and it holds MuJoCo's buffers, which it does not count)."""
+    for attr in ("_ikbench_suite_kin", "_ikbench_suite_constants"):
+        try:
+            delattr(robot, attr)
+        except AttributeError:
+            pass
+
+
 def _pose(kin, q) -> Pose:
     p, R = kin.fk(q)
     return Pose(p, R)
