@@ -283,6 +283,11 @@ def test_a_benchmark_file_runs_its_solver_variants_and_records_them(tmp_path, ca
                                                           "mean 'damping'?"),
     ("[[solver]]\nuse = 'dls'\ndamping = -1", "[[solver]] 1: solver 'dls': damping=-1 is invalid; valid: > 0"),
     ("[[solver]]\ndamping = 1", "[[solver]] 1: use: the solver to use is missing (use = \"dls\")"),
+    ("[[solver]]\nlabel = 'dls(damping=0.2)'\nuse = 'dls'\ndamping = 0.05",
+     "[[solver]] 1: label 'dls(damping=0.2)' reads as dls with damping=0.2, but the table runs dls with "
+     "damping=0.05; give the label the table's parameters, or one that reads as no solver"),
+    ("[[solver]]\nlabel = 'lm'\nuse = 'dls'", "[[solver]] 1: label 'lm' is the name of another solver (this table "
+                                             "uses 'dls'); give a label that is no solver's name"),
     ("n = [", None),
 ])
 def test_bad_benchmark_file_keys_and_values_exit_2_with_one_line(text, msg, tmp_path, capsys):

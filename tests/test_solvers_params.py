@@ -6,6 +6,7 @@ import pytest
 
 import robots
 import solvers
+from robots.errors import InputError
 
 # (solver, parameter, a bad value, the valid range the message must give)
 BAD = [
@@ -112,3 +113,23 @@ def test_cross_parameter_and_per_robot_checks():
     with pytest.raises(robots.InputError) as e:
         solvers.make("nullspace", gains=[0.1, 0.5, 0.1]).solve(k, robots.Pose([0.3, 0.0, 0.5]), k.home)
     assert str(e.value) == "solver 'nullspace': gains has 3 values but robot 'panda' has 7 joints"
+
+
+@pytest.mark.parametrize("spec,message", [
+    ("dls(,)", "solver 'dls(,)': parameters are key=value, got ''"),
+    ("dls()", "solver 'dls()': no parameters between the parentheses; write 'dls' for its defaults"),
+    ("dls(damping=0.1),dls(damping=0.10)", "solvers 'dls(damping=0.1)' and 'dls(damping=0.10)' are the same solver "
+                                           "with the same parameters; give it once"),
+    ("dls,dls(damping=0.05)", "solvers 'dls' and 'dls(damping=0.05)' are the same solver with the same parameters; "
+                              "give it once"),
+])
+def test_an_inline_solver_is_one_solver_under_one_name(spec, message):
+    """dls(,) is no dls; the same solver with the same parameters (written apart, or its defaults) is not
+    measured twice under two names."""
+    from harness.cli.args import solver_tokens
+    from harness.run import config
+
+    with pytest.raises(InputError) as e:
+        config.resolve_solvers(solver_tokens(spec))
+    assert str(e.value) == message
+    assert [s.label for s in config.resolve_solvers(["dls", "dls", "dls(damping=0.1)"])] == ["dls", "dls(damping=0.1)"]

@@ -236,4 +236,25 @@ def _solver_table(where: str, t: dict) -> SolverSpec:
         check_params(use, params, f"solver {label!r}")
     except IKBenchError as e:
         raise InputError(f"{where}: {e}") from None
+    _check_label(where, label, use, params)
     return SolverSpec(label, use, params)
+
+
+def _check_label(where: str, label: str, use: str, params: dict) -> None:
+    """InputError for a label that reads as another solver than its table's: the name of another registered
+    solver, or ``name(key=value)`` with another name or other parameters (every report would show it)."""
+    if label == use:
+        return
+    if label in solvers.REGISTRY:
+        raise InputError(f"{where}: label {label!r} is the name of another solver (this table uses {use!r}); give "
+                         f"a label that is no solver's name")
+    try:
+        spec = parse_solver(label, groups=False)[0]
+    except IKBenchError:
+        return  # a label of its own, not a solver's text
+    if spec.use != use or spec.params != params:
+        said = ", ".join(f"{k}={v!r}" for k, v in spec.params.items())
+        given = ", ".join(f"{k}={v!r}" for k, v in params.items()) or "no parameters"
+        raise InputError(f"{where}: label {label!r} reads as {spec.use} with {said or 'no parameters'}, but the "
+                         f"table runs {use} with {given}; give the label the table's parameters, or one that "
+                         f"reads as no solver")

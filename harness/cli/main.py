@@ -156,7 +156,7 @@ def _main(argv=None) -> int:
             args = ap.parse_args(argv)
         except SystemExit as e:  # --help printed, or a parse error (already one line)
             if e.code not in (0, None):
-                return e.code if isinstance(e.code, int) else 2
+                raise
             if sys.stdout is not None:
                 sys.stdout.flush()  # --help > /dev/full: the help must have been written
             return 0

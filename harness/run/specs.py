@@ -30,7 +30,7 @@ from pathlib import Path
 
 import robots
 import solvers
-from robots.errors import InputError, UnknownNameError, unknown_message
+from robots.errors import IKBenchError, InputError, UnknownNameError, unknown_message
 
 MODEL_SUFFIXES = (".xml", ".urdf", ".mjcf")
 ROBOT_KEYS = ("label", "name", "path", "ee", "home", "lock", "package_path", "geometry")
@@ -273,8 +273,9 @@ def literal(text: str):
     return t
 
 
-def split_top(text: str, sep: str = ",") -> list[str]:
-    """``text`` split at ``sep`` outside parentheses, brackets and quotes; empty parts dropped."""
+def split_top(text: str, sep: str = ",", keep_empty: bool = False) -> list[str]:
+    """``text`` split at ``sep`` outside parentheses, brackets and quotes; empty parts dropped (kept, as "",
+    with ``keep_empty``)."""
     parts, depth, quote, cur = [], 0, "", []
     for ch in text:
         if quote:
@@ -291,7 +292,7 @@ def split_top(text: str, sep: str = ",") -> list[str]:
             continue
         cur.append(ch)
     parts.append("".join(cur))
-    return [p.strip() for p in parts if p.strip()]
+    return [p.strip() for p in parts if keep_empty or p.strip()]
 
 
 MAX_INT_PARAM = 10**6  # the largest integer parameter of a solver (samples, restarts, iterations of a search)
@@ -336,7 +337,9 @@ def parse_solver(token: str, *, groups: bool = True, check: bool = True) -> list
     if check:
         solvers.get_class(use)
     params = {}
-    for item in split_top(inner):
+    if not inner.strip():
+        raise InputError(f"solver {token!r}: no parameters between the parentheses; write {use!r} for its defaults")
+    for item in split_top(inner, keep_empty=True):
         key, eq, value = item.partition("=")
         key = key.strip()
         if not eq or not key.isidentifier() or not value.strip():
@@ -349,13 +352,35 @@ def parse_solver(token: str, *, groups: bool = True, check: bool = True) -> list
     return [SolverSpec(token, use, params)]
 
 
+def _effective(spec: SolverSpec):
+    """(use, every parameter with the defaults filled in) of a spec: what it runs."""
+    try:
+        defaults = {k: p.default for k, p in solvers.get_class(spec.use).param_spec().items()}
+    except IKBenchError:
+        defaults = {}
+    return spec.use, repr(sorted({**defaults, **spec.params}.items()))
+
+
 def unique_solvers(specs) -> tuple[SolverSpec, ...]:
-    """Each spec once, in order; InputError for one label that names two different solvers."""
+    """Each spec once, in order.
+
+    Raises:
+        InputError: one label that names two different solvers, or two labels that name the same solver with
+            the same parameters (``dls(damping=0.1)`` and ``dls(damping=0.10)``; ``dls`` and
+            ``dls(damping=0.05)``, its default): the run would measure it twice under two names.
+    """
     out: dict[str, SolverSpec] = {}
+    seen: dict[tuple, str] = {}
     for s in specs:
         old = out.get(s.label)
         if old is not None and (old.use, old.params) != (s.use, s.params):
             raise InputError(f"two solvers of the run are both labelled {s.label!r}; give them different labels")
+        if old is None:
+            key = _effective(s)
+            if key in seen:
+                raise InputError(f"solvers {seen[key]!r} and {s.label!r} are the same solver with the same "
+                                 f"parameters; give it once")
+            seen[key] = s.label
         out.setdefault(s.label, s)
     return tuple(out.values())
 
