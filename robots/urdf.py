@@ -32,7 +32,9 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 import re
+import stat
 import sys
 import tempfile
 from pathlib import Path
@@ -229,21 +231,52 @@ def urdf_path(robot) -> Path:
     from .robot import BUILTIN, MODELS
 
     spec = BUILTIN.get(robot.name)
-    if spec is not None and robot.path == MODELS / spec.file and robot.ee_site == "ee":
+    if spec is not None and robot.path == MODELS / spec.file and robot.ee_site == "ee" and not robot.locked:
         path = shipped_path(robot.name)
         if path.is_file():
             return path
     text = to_urdf(robot)
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
-    folder = Path(tempfile.gettempdir()) / "ikbench-urdf"
-    folder.mkdir(parents=True, exist_ok=True)
+    folder = _private_folder(Path(tempfile.gettempdir()) / f"ikbench-urdf-{os.getuid()}")
     stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", robot.name)  # a robot by path is named like dir/arm:ee
     path = folder / f"{stem}-{digest}.urdf"
-    if not path.is_file():
-        tmp = path.with_suffix(f".tmp{id(text)}")
-        tmp.write_text(text)
-        tmp.replace(path)
+    st = _lstat(path)
+    if st is not None and stat.S_ISREG(st.st_mode) and path.read_text() == text:
+        return path
+    fd, tmp = tempfile.mkstemp(prefix=f".{stem}-", suffix=".tmp", dir=folder)  # a name no one could plant
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)  # a link or anything else at ``path`` is replaced, never written through
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return path
+
+
+def _lstat(path: Path):
+    try:
+        return os.lstat(path)
+    except FileNotFoundError:
+        return None
+
+
+def _private_folder(folder: Path) -> Path:
+    """``folder`` (made if missing, 0700), only when it is a directory of this user that no one else may
+    write: the temporary folder is shared, and another user's folder could hold a URDF of their making.
+
+    Raises:
+        ModelError: it is a link, not a directory, another user's, or writable by others.
+    """
+    try:
+        folder.mkdir(mode=0o700, exist_ok=True)
+    except OSError as e:
+        raise ModelError(f"cannot make the folder of generated URDFs {folder}: {e.strerror or e}") from None
+    st = os.lstat(folder)
+    if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.getuid() or st.st_mode & 0o022:
+        raise ModelError(f"the folder of generated URDFs {folder} is not a private directory of this user "
+                         f"(a link, another user's, or writable by others); remove it")
+    return folder
 
 
 def write_builtin() -> list[Path]:

@@ -182,3 +182,28 @@ def test_signals_held_act_after_the_block(tmp_path):
     finally:
         signal.signal(signal.SIGTERM, old)
     assert done == [1]
+
+
+def test_a_generated_urdf_never_writes_through_a_planted_link(tmp_path, monkeypatch):
+    """The URDF made for a peer goes to a private folder (0700, this user's) by a temporary file of an
+    unguessable name and a rename: a symbolic link planted at its name is replaced, its target untouched;
+    a locked built-in arm gets a URDF of its own joints, not the shipped one."""
+    import tempfile
+
+    import robots
+    from robots.urdf import urdf_path
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    r = robots.load("panda", lock=["joint7"])
+    first = urdf_path(r)
+    assert first.parent == tmp_path / f"ikbench-urdf-{os.getuid()}" and first.read_text().count('"revolute"') == 6
+    assert oct(first.parent.stat().st_mode & 0o777) == "0o700"
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    first.unlink()
+    first.symlink_to(victim)
+    again = urdf_path(r)
+    assert again == first and not again.is_symlink() and victim.read_text() == "keep me"
+    os.chmod(first.parent, 0o777)
+    with pytest.raises(robots.ModelError, match="is not a private directory of this user"):
+        urdf_path(r)
