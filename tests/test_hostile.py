@@ -6,6 +6,7 @@ import csv
 import importlib.util
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -35,7 +36,12 @@ def _env(**kw):
     return env
 
 
-def ikbench(*args, timeout=120, **kw) -> subprocess.CompletedProcess:
+# Limits of this module are generous or relative (to a command that fails at once, timed beside it): CI
+# runs beside other work, and a loaded machine takes seconds to start an interpreter and import MuJoCo.
+PROCESS_TIMEOUT = 300  # [s] for a command that must end by itself
+
+
+def ikbench(*args, timeout=PROCESS_TIMEOUT, **kw) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "harness.cli", *map(str, args)], env=_env(), capture_output=True,
                           text=True, timeout=timeout, **kw)
 
@@ -388,10 +394,10 @@ def test_a_run_of_a_billion_trials_stays_small_and_stops_with_the_resume_command
                           "--no-progress", "--out", str(out)], env=_env(), stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, start_new_session=True, preexec_fn=limit)
     try:
-        _wait_for(lambda: _journal_lines(out) >= 50, p, timeout=60)
+        _wait_for(lambda: _journal_lines(out) >= 50, p, timeout=240)
         rss = next(int(x.split()[1]) for x in open(f"/proc/{p.pid}/status") if x.startswith("VmHWM"))
         os.killpg(p.pid, signal.SIGINT)
-        _, err = p.communicate(timeout=60)
+        _, err = p.communicate(timeout=PROCESS_TIMEOUT)
     finally:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
@@ -527,9 +533,9 @@ def test_a_config_that_is_no_benchmark_file_is_one_line_at_once(tmp_path, kind):
         p.write_text("# " + "x" * (2 << 20) + "\n")
         why = "is larger than 1 MiB, the most ikbench reads of it"
     t0 = time.monotonic()
-    line = _one_line_error(ikbench("run", "--config", p, "--out", tmp_path / "o", timeout=60))
+    line = _one_line_error(ikbench("run", "--config", p, "--out", tmp_path / "o"))  # a FIFO: would never end
     assert line == f"ikbench: error: --config {p}: {why}"
-    assert time.monotonic() - t0 < 30 and not (tmp_path / "o").exists()
+    assert not (tmp_path / "o").exists()
 
 
 EVIL = "d\u001b[2J\u001b]0;pwned\u0007\u202e"  # clear the screen, set the window title, reverse the line
@@ -582,7 +588,7 @@ def test_resume_with_seed_0_is_refused(plugin_run):
 def test_resume_without_the_plugin_names_the_module_from_run_json(tmp_path, plugin_run):
     out = _copy_as(plugin_run, tmp_path / "r", status="interrupted")
     r = subprocess.run([sys.executable, "-m", "harness.cli", "run", "--resume", str(out)], capture_output=True,
-                       text=True, env=_env(IKBENCH_PLUGINS=""), timeout=60)
+                       text=True, env=_env(IKBENCH_PLUGINS=""), timeout=PROCESS_TIMEOUT)
     line = _one_line_error(r)
     assert "solver 'fault-slow' of this run is not registered here; run.json names the plugin module(s) " \
            "faulty_solvers: set IKBENCH_PLUGINS=faulty_solvers" in line
@@ -598,7 +604,7 @@ def test_gate_rules_that_are_a_directory_say_so(tmp_path, plugin_run):
     line = _one_line_error(ikbench("gate", plugin_run, "--rules", tmp_path))
     assert f"rules {tmp_path}: is a directory; give the TOML rules file" in line
     os.mkfifo(tmp_path / "rules.toml")  # a FIFO would block the reader for ever
-    line = _one_line_error(ikbench("gate", plugin_run, "--rules", tmp_path / "rules.toml", timeout=60))
+    line = _one_line_error(ikbench("gate", plugin_run, "--rules", tmp_path / "rules.toml"))
     assert line == f"ikbench: error: rules {tmp_path / 'rules.toml'}: is a FIFO, not a regular file"
 
 
@@ -609,7 +615,7 @@ def test_a_plugin_that_exits_at_import_is_one_line(tmp_path, call, text):
     env = _env(IKBENCH_PLUGINS="exits_at_import")
     env["PYTHONPATH"] += os.pathsep + str(tmp_path)
     r = subprocess.run([sys.executable, "-m", "harness.cli", *RUN, "--out", str(tmp_path / "x")],
-                       capture_output=True, text=True, env=env, timeout=60)
+                       capture_output=True, text=True, env=env, timeout=PROCESS_TIMEOUT)
     line = _one_line_error(r)
     assert f"cannot import plugin module 'exits_at_import' (from $IKBENCH_PLUGINS): it called {text} at import" in line
     assert not (tmp_path / "x").exists()
@@ -782,14 +788,14 @@ def test_standard_output_full_or_closed_is_exit_2(reference):
         for cmd in (["list"], ["compare", reference, reference, "--confirm", "0"], ["report", reference], ["--help"],
                     ["run", "--help"]):
             r = subprocess.run([sys.executable, "-m", "harness.cli", *map(str, cmd)], stdout=full,
-                               stderr=subprocess.PIPE, text=True, env=_env(), timeout=60)
+                               stderr=subprocess.PIPE, text=True, env=_env(), timeout=PROCESS_TIMEOUT)
             assert _one_line_error(r) == "ikbench: error: cannot write standard output: No space left on device"
     r = subprocess.run([sys.executable, "-m", "harness.cli", "report", str(reference)], stdout=subprocess.DEVNULL,
-                       stderr=subprocess.PIPE, text=True, env=_env(), timeout=60,
+                       stderr=subprocess.PIPE, text=True, env=_env(), timeout=PROCESS_TIMEOUT,
                        preexec_fn=lambda: os.close(1))
     assert "standard output is closed" in _one_line_error(r)
     r = subprocess.run([sys.executable, "-m", "harness.cli", "--help"], stdout=subprocess.DEVNULL,
-                       stderr=subprocess.PIPE, text=True, env=_env(), timeout=60, preexec_fn=lambda: os.close(1))
+                       stderr=subprocess.PIPE, text=True, env=_env(), timeout=PROCESS_TIMEOUT, preexec_fn=lambda: os.close(1))
     assert "standard output is closed" in _one_line_error(r)
 
 
@@ -804,7 +810,7 @@ def _popen(*args, env=None) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
 
 
-def _wait_for(cond, p, timeout=90.0):
+def _wait_for(cond, p, timeout=240.0):
     t0 = time.monotonic()
     while not cond():
         assert p.poll() is None, p.communicate()
@@ -818,18 +824,19 @@ def _journal_lines(out: Path) -> int:
 
 
 def test_a_second_run_into_a_directory_in_use_is_refused_and_a_stale_lock_taken_over(tmp_path):
+    """A run and a resume into a directory another run holds are refused at once: while that run is still going
+    (it has a minute of trials left), whatever the machine's load; its lock, left by SIGKILL, is taken over."""
     out = tmp_path / "run"
-    p = _popen(*SLOW, "--n", "200", "--out", out)
+    p = _popen(*SLOW, "--n", "3000", "--out", out)  # a minute of 20 ms solves
     try:
         _wait_for(lambda: _journal_lines(out) >= 2, p)
         for args in (["run", *SLOW[1:], "--n", "200", "--out", out], ["run", "--resume", out]):
-            t0 = time.monotonic()
             line = _one_line_error(ikbench(*args))
             assert f"{out}: in use by another ikbench run (pid {p.pid})" in line, line
-            assert time.monotonic() - t0 < 30
+            assert p.poll() is None  # refused, not waited for: the first run is still going
     finally:
         os.killpg(p.pid, signal.SIGKILL)
-        p.wait(timeout=30)
+        p.wait(timeout=PROCESS_TIMEOUT)
     assert (out / ".lock").exists()  # a SIGKILL leaves it: stale
     r = ikbench("run", "--resume", out, "--no-progress", timeout=300)
     assert r.returncode == 0, r.stderr
@@ -901,7 +908,7 @@ def test_sigterm_during_the_final_write_is_an_interruption_and_tmp_files_are_cle
     env["PYTHONPATH"] += os.pathsep + str(tmp_path)
     out = tmp_path / "run"
     p = _popen(*RUN, "--out", out, env=env)
-    _, err = p.communicate(timeout=120)
+    _, err = p.communicate(timeout=PROCESS_TIMEOUT)
     assert p.returncode == 130, err
     assert err.strip() == f"ikbench: interrupted; continue with: ikbench run --resume {out}"
     assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
@@ -917,21 +924,38 @@ def test_sigterm_during_the_final_write_is_an_interruption_and_tmp_files_are_cle
 # Python's own start-up (site and the .pth files of installed packages, before any ikbench code runs) ends
 # with this fatal error when Ctrl-C lands in it: the interpreter's, which no program can handle.
 INTERPRETER_STARTUP = "Fatal Python error: init_import_site"
+# The line of harness/__init__.py that gives Ctrl-C to ikbench; before it (runpy finding the package, the first
+# lines of the module), a Ctrl-C is a KeyboardInterrupt of Python's own machinery, as in any Python program.
+_HANDLER_LINE = next(i for i, line in enumerate((TESTS.parent / "harness" / "__init__.py").read_text().splitlines(), 1)
+                     if "_signal.signal(_signal.SIGINT, _interrupted_at_start)" in line)
+
+
+def _before_ikbench_code(p: subprocess.Popen, err: str) -> bool:
+    """Did the Ctrl-C land before ikbench's first handler: killed by it before Python installed its own, inside
+    the interpreter's start-up, or in a traceback of runpy and harness/__init__.py above its handler's line?"""
+    if p.returncode == -signal.SIGINT or err.startswith(INTERPRETER_STARTUP):
+        return True
+    if "Traceback" not in err or not err.rstrip().endswith("KeyboardInterrupt"):
+        return False
+    ours = [(f, int(n)) for f, n in re.findall(r'File "([^"]+)", line (\d+)', err) if str(TESTS.parent) in f]
+    init = str(TESTS.parent / "harness" / "__init__.py")
+    return all(f == init and n <= _HANDLER_LINE for f, n in ours)
 
 
 @pytest.mark.parametrize("delay", [0.05, 0.2, 0.5, 1.0, 2.0])
 def test_ctrl_c_in_the_first_seconds_is_one_line_and_130(tmp_path, delay):
     """Ctrl-C (to the process group, as a terminal sends it) while ikbench imports, starts its workers or runs:
     one line, exit 130, no traceback from ikbench or its worker processes. On a loaded machine the earliest
-    delay can land inside the interpreter's own start-up, before ikbench's first line; that attempt is made
-    again 50 ms later (at most 5 times), since it tests Python rather than ikbench."""
-    for attempt in range(5):
+    delay can land before ikbench's first line (the interpreter's start-up, runpy's import of the package);
+    that attempt is made again a little later (at most 10 times, 0.1 s apart), since it tests Python rather
+    than ikbench."""
+    for attempt in range(10):
         out = tmp_path / f"run{attempt}"
         p = _popen(*SLOW, "--n", "200", "--out", out)
-        time.sleep(delay + 0.05 * attempt)
+        time.sleep(delay + 0.1 * attempt)
         os.killpg(p.pid, signal.SIGINT)
-        _, err = p.communicate(timeout=60)
-        if not err.startswith(INTERPRETER_STARTUP):
+        _, err = p.communicate(timeout=PROCESS_TIMEOUT)
+        if not _before_ikbench_code(p, err):
             break
     assert p.returncode == 130, err
     assert "Traceback" not in err, err
@@ -947,6 +971,7 @@ def test_a_full_disk_mid_run_marks_run_json_failed_with_the_reason(tmpfs):
     assert "No space left on device" in line and f"continue with ikbench run --resume {out}" in line
     meta = json.loads((out / "run.json").read_text())
     assert meta["status"] == "failed" and "No space left on device" in meta["reason"], meta.get("reason")
+    assert meta["reason"].count("OSError") <= 1, meta["reason"]  # the type once, not "OSError: OSError: ..."
     assert not (out / ".lock").exists()
 
 
@@ -1013,21 +1038,40 @@ class _Listener:
         self.sock.close()
 
 
+def _closed_port_seconds(tmp_path) -> float:
+    """[s] of the same command against a port where nothing listens (refused at once): the interpreter's start and
+    the imports on this machine now, against which the commands below are timed."""
+    import socket
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    t0 = time.monotonic()
+    _one_line_error(ikbench(*RUN, "--executor", "dask", "--scheduler", f"tcp://127.0.0.1:{port}", "--out",
+                            tmp_path / "closed"))
+    return time.monotonic() - t0
+
+
 @pytest.mark.parametrize("http", [False, True])
 def test_a_scheduler_address_where_something_else_listens_fails_within_seconds(tmp_path, http):
+    """A listener that never answers, or an HTTP server: one line within the 3 s connect timeout, timed against
+    the same command refused at once (a loaded machine starts the interpreter slowly, both alike)."""
     pytest.importorskip("distributed")
+    from harness.run.executors.dask import CONNECT_TIMEOUT
+
     srv = _Listener(http)
     try:
         t0 = time.monotonic()
         r = ikbench(*RUN, "--executor", "dask", "--scheduler", f"tcp://127.0.0.1:{srv.port}", "--out",
-                    tmp_path / "x", timeout=60)
+                    tmp_path / "x")
         took = time.monotonic() - t0
     finally:
         srv.close()
     line = _one_line_error(r)
     assert f"127.0.0.1:{srv.port}" in line and "within 3 s" in line, line
     assert "MemoryError" not in line and "allocate" not in line, line  # an HTTP reply read as a frame length
-    assert took < 30, took  # 3 s and the interpreter's start, on a loaded machine
+    base = _closed_port_seconds(tmp_path)
+    assert took < 2 * base + CONNECT_TIMEOUT + 5, (took, base)
     assert not (tmp_path / "x").exists()
 
 
@@ -1053,9 +1097,9 @@ def test_ctrl_c_during_a_hung_connect_advises_no_resume(tmp_path):
     srv = _Listener(False)
     try:
         p = _popen(*RUN, "--executor", "dask", "--scheduler", f"tcp://127.0.0.1:{srv.port}", "--out", tmp_path / "x")
-        _wait_for(lambda: srv.conns, p, timeout=30)
+        _wait_for(lambda: srv.conns, p)
         os.kill(p.pid, signal.SIGINT)
-        _, err = p.communicate(timeout=30)
+        _, err = p.communicate(timeout=PROCESS_TIMEOUT)
     finally:
         srv.close()
     assert p.returncode in (2, 130), err
@@ -1093,10 +1137,10 @@ def test_ctrl_c_while_the_own_local_cluster_starts_is_one_line_and_130(tmp_path,
         out = tmp_path / f"run{attempt}"
         p = _popen(*SLOW[:-3], "--workers", "2", "--executor", "dask", "--no-progress", "--n", "2000", "--out", out)
         try:
-            _wait_for(lambda: _worker_children(p.pid), p, timeout=120)
+            _wait_for(lambda: _worker_children(p.pid), p)
             time.sleep(offset + 0.05 * attempt)
             os.killpg(p.pid, signal.SIGINT)
-            _, err = p.communicate(timeout=120)
+            _, err = p.communicate(timeout=PROCESS_TIMEOUT)
         finally:
             if p.poll() is None:
                 os.killpg(p.pid, signal.SIGKILL)
@@ -1115,9 +1159,9 @@ def test_ctrl_c_of_a_run_on_the_own_local_cluster_prints_no_worker_traceback(tmp
     out = tmp_path / "run"
     p = _popen(*SLOW[:-3], "--workers", "2", "--executor", "dask", "--no-progress", "--n", "2000", "--out", out)
     try:
-        _wait_for(lambda: _journal_lines(out) >= 2, p, timeout=60)
+        _wait_for(lambda: _journal_lines(out) >= 2, p)
         os.killpg(p.pid, signal.SIGINT)
-        _, err = p.communicate(timeout=60)
+        _, err = p.communicate(timeout=PROCESS_TIMEOUT)
     finally:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
@@ -1164,11 +1208,11 @@ def test_a_solvers_prints_go_to_a_log_in_the_run_directory(tmp_path, closed_pipe
     if closed_pipe:
         rfd, wfd = os.pipe()
         os.close(rfd)
-        p = subprocess.run(args, stdout=wfd, stderr=subprocess.PIPE, text=True, env=env, timeout=120)
+        p = subprocess.run(args, stdout=wfd, stderr=subprocess.PIPE, text=True, env=env, timeout=PROCESS_TIMEOUT)
         os.close(wfd)
         stdout = ""
     else:
-        p = subprocess.run(args, capture_output=True, text=True, env=env, timeout=120)
+        p = subprocess.run(args, capture_output=True, text=True, env=env, timeout=PROCESS_TIMEOUT)
         stdout = p.stdout
     assert p.returncode == 0, p.stderr
     assert "CHATTY" not in stdout and "CHATTY" not in p.stderr
@@ -1303,7 +1347,7 @@ def test_a_local_cluster_without_workers_stops_the_run_with_the_resume_command(t
     resume = f"continue with: ikbench run --resume {tmp_path / 'run'}$"
     with pytest.raises(RunError, match=f"no worker for 0.3 s .*{resume}"):
         next(ex._completed(waiting, session))
-    assert time.monotonic() - t0 < 5
+    assert time.monotonic() - t0 < 30  # 0.3 s of waits of 0.5 s: seconds at most, even on a loaded machine
 
 
 def test_a_scheduler_without_workers_is_one_line_within_seconds(tmp_path):
@@ -1324,19 +1368,21 @@ def test_a_scheduler_without_workers_is_one_line_within_seconds(tmp_path):
             with socket.socket() as c:
                 if c.connect_ex(("127.0.0.1", port)) == 0:
                     break
-            assert sched.poll() is None and time.monotonic() - t0 < 120, "the scheduler did not start"
+            assert sched.poll() is None and time.monotonic() - t0 < PROCESS_TIMEOUT, "the scheduler did not start"
             time.sleep(0.2)
         t0 = time.monotonic()
-        r = ikbench(*RUN, "--executor", "dask", "--scheduler", f"tcp://127.0.0.1:{port}", "--out", tmp_path / "x",
-                    timeout=120)
+        r = ikbench(*RUN, "--executor", "dask", "--scheduler", f"tcp://127.0.0.1:{port}", "--out", tmp_path / "x")
         took = time.monotonic() - t0
     finally:
         os.killpg(sched.pid, signal.SIGKILL)
-        sched.wait(timeout=30)
+        sched.wait(timeout=PROCESS_TIMEOUT)
     line = _one_line_error(r)
     assert line == (f"ikbench: error: the Dask scheduler at tcp://127.0.0.1:{port} (from --scheduler) has no workers "
                     f"(none joined within 10 s); start some with: dask worker tcp://127.0.0.1:{port}")
-    assert took < 60, took
+    from harness.run.executors.dask import WORKER_WAIT
+
+    base = _closed_port_seconds(tmp_path)
+    assert took < 2 * base + WORKER_WAIT + 10, (took, base)  # the wait, not a wait for ever
     assert not (tmp_path / "x").exists()
 
 
