@@ -499,7 +499,7 @@ def test_every_number_a_user_can_give_has_a_documented_upper_bound():
     for command, option, action in _numeric_actions(build_parser()):
         if command == "compare" and option in ("--max-slowdown", "--max-success-drop"):
             continue  # compare checks its thresholds itself
-        with pytest.raises(argparse.ArgumentTypeError, match="at most|from 0 to"):
+        with pytest.raises(argparse.ArgumentTypeError, match="at most"):
             action.type("1" + "0" * 30)
         assert f"`{option}`" in doc, (command, option)
         seen.append((command, option))

@@ -78,8 +78,8 @@ def confirm_count(text):
     except ValueError:
         v = -1
     if v < 0 or v > MAX_CONFIRM:
-        raise argparse.ArgumentTypeError(f"must be an integer from 0 to {MAX_CONFIRM} (reruns of a slower group), "
-                                         f"got {text!r}")
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer at most {MAX_CONFIRM} (reruns of a slower "
+                                         f"group), got {text!r}")
     return v
 
 
