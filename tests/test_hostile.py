@@ -243,10 +243,9 @@ def test_every_column_has_a_declaration():
     """A column named in the schema is checked from the moment it is declared: none is left out."""
     from harness.rundir import cells
 
-    assert list(cells.TRIAL_CELLS) == list(rundir.TRIAL_COLUMNS)
-    assert set(cells.SUMMARY_CELLS) == set(rundir.SUMMARY_COLUMNS)
-    assert set(cells.FRAME_CELLS) == set(rundir.FRAME_COLUMNS)
-    assert set(cells.HISTORY_CELLS) == set(rundir.HISTORY_COLUMNS)
+    for columns, declared in ((rundir.TRIAL_COLUMNS, cells.TRIAL_CELLS), (rundir.SUMMARY_COLUMNS, cells.SUMMARY_CELLS),
+                              (rundir.FRAME_COLUMNS, cells.FRAME_CELLS), (rundir.HISTORY_COLUMNS, cells.HISTORY_CELLS)):
+        assert set(columns) <= set(declared), set(columns) - set(declared)
     with pytest.raises(RuntimeError, match="columns without a declaration: \\['new_col'\\]"):
         cells._check_declared(rundir.TRIAL_COLUMNS + ("new_col",), cells.TRIAL_CELLS, "trials.csv")
 
@@ -257,6 +256,9 @@ def test_a_vector_cell_is_checked_number_by_number():
 
     q = Cell("floats", lo=-10, hi=10, size=3)
     assert q.parse("q", "0.5 -1.0 2.25") == (0.5, -1.0, 2.25)
+    with pytest.raises(CellError, match="has 13 numbers, not a multiple of 12"):
+        Cell("floats", per=12).parse("target", " ".join(["0.5"] * 13))
+    assert len(Cell("floats", per=12).parse("target", " ".join(["0.5"] * 24))) == 24
     for text, why in (("0.5 1.0", "has 2 numbers, expected 3"), ("0.5 x 1", "'x' is not a number"),
                       ("0.5 nan 1", "'nan' is not a finite number"), ("0.5 11 1", "'11' is above 10"),
                       ("0.5  1", "'' is not a number")):

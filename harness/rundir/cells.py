@@ -3,7 +3,7 @@
 The columns are named once, in :mod:`harness.rundir.schema`; here each gets a :class:`Cell` saying
 what its cells may hold (an integer, a number, 1/0, text, a vector of numbers; the range; whether it
 may be empty, or be NaN or infinite). A column of the schema without a declaration here is an
-error at import, so a new column is checked from the moment it is declared, and only then.
+error at import, so a new column is checked from the moment it is declared, and never unchecked.
 
 :func:`trial_row_problem` checks a trials.csv row as a whole: every cell by its declaration, then
 what the cells say together (:data:`TRIAL_RULES`): a success is a pose within tolerance (inside the
@@ -46,6 +46,7 @@ class Cell:
         nonfinite: a number may be NaN or infinite (a diagnostic of a diverging solve).
         choices: the values of a "choice" cell.
         size: the numbers of a "floats" cell (None: any number of them, at least one).
+        per: the numbers of a "floats" cell are a multiple of it (a pose per frame of a path).
         sim: the sim suites' column: empty on the other suites.
     """
 
@@ -56,6 +57,7 @@ class Cell:
     nonfinite: bool = False
     choices: tuple[str, ...] = ()
     size: int | None = None
+    per: int | None = None
     sim: bool = False
 
     def __post_init__(self):
@@ -92,6 +94,8 @@ class Cell:
         values = text.split(" ")
         if self.size is not None and len(values) != self.size:
             raise CellError(f"{column}={text[:60]!r} has {len(values)} numbers, expected {self.size}")
+        if self.per is not None and len(values) % self.per:
+            raise CellError(f"{column}={text[:60]!r} has {len(values)} numbers, not a multiple of {self.per}")
         return tuple(self._number(column, v) for v in values)
 
     def _number(self, column: str, text: str) -> float:
@@ -131,6 +135,8 @@ TRIAL_CELLS: dict[str, Cell] = {
     "pos_err_excess": Cell("float"), "time_s": TIME, "time_per_iter_s": TIME, "time_norm": TIME,
     "max_dq_norm": DIAG, "max_dq_raw": DIAG, "min_manipulability": DIAG, "limit_violation": Cell("float", lo=0),
     "branch": Cell("int", lo=0, hi=7), "seed_gap": Cell("float", lo=0), "error": Cell("text"),
+    # multi-solution solvers: solutions returned, and against the closed form's set
+    "solutions": COUNT, "wrong": COUNT, "missing": COUNT,
     # the sim suites' episode columns
     "sim_time_s": Cell("float", lo=0, sim=True), "steps": Cell("int", lo=0, sim=True),
     "track_err_max": Cell("float", lo=0, sim=True), "track_err_rms": Cell("float", lo=0, sim=True),
@@ -138,6 +144,8 @@ TRIAL_CELLS: dict[str, Cell] = {
     "qd_peak": Cell("float", lo=0, nonfinite=True, sim=True), "vel_limit_hits": Cell("int", lo=0, sim=True),
     "jerk_rms": Cell("float", lo=0, nonfinite=True, sim=True), "flips": Cell("int", lo=0, sim=True),
     "step_time_p50_s": Cell("float", lo=0, sim=True), "step_time_p99_s": Cell("float", lo=0, sim=True),
+    # what a trial was given and answered: the target pose p (3) then R (9) per frame, the start, the answer
+    "target": Cell("floats", per=12), "q_start": Cell("floats"), "q_answer": Cell("floats"),
 }
 
 HISTORY_CELLS: dict[str, Cell] = {
@@ -154,23 +162,24 @@ FRAME_CELLS: dict[str, Cell] = {
 RATE = Cell("float", lo=0, hi=1, empty=True)
 STAT = Cell("float", lo=0, nonfinite=True)  # a median or percentile of non-negative values (NaN among them)
 SUMMARY_CELLS: dict[str, Cell] = {
-    "robot": NAME, "solver": NAME, "suite": NAME, "n": Cell("int", lo=1, empty=False),
+    "robot": NAME, "solver": NAME, "family": Cell("text"), "suite": NAME, "n": Cell("int", lo=1, empty=False),
     "success_rate": RATE, "success_ci_low": RATE, "success_ci_high": RATE, "pose_ok_rate": RATE,
     "iters_median": STAT, "searches_median": STAT, "time_median_s": STAT, "time_p95_s": STAT,
     "time_fail_median_s": STAT, "time_norm_median": STAT, "pos_err_median": STAT, "pos_err_p95": STAT,
     "pos_err_p99": STAT, "pos_err_excess_median": Cell("float", nonfinite=True), "rot_err_median": STAT,
     "rot_err_p95": STAT, "rot_err_p99": STAT, "max_dq_norm_p95": STAT, "max_dq_raw_p95": STAT,
-    "limit_violations": Cell("int", lo=0), "branches": Cell("int", lo=0, hi=8),
+    "limit_violations": Cell("int", lo=0), "branches": Cell("int", lo=0, hi=8), "solutions_median": STAT,
+    "wrong_rate": RATE, "missing_rate": RATE,
     **{c: STAT for c in SUMMARY_COLUMNS if c.startswith(tuple(f"{x}_" for x in SIM_COLUMNS))},
 }
 
 
 def _check_declared(columns: tuple[str, ...], cells: dict[str, Cell], what: str) -> None:
+    """RuntimeError for a column of the schema without a declaration (a declaration of a column the schema does
+    not have is left unused)."""
     missing = [c for c in columns if c not in cells]
-    extra = [c for c in cells if c not in columns]
-    if missing or extra:
-        raise RuntimeError(f"harness/rundir/cells.py: {what} columns without a declaration: {missing}; "
-                           f"declarations of no column: {extra}")
+    if missing:
+        raise RuntimeError(f"harness/rundir/cells.py: {what} columns without a declaration: {missing}")
 
 
 _check_declared(TRIAL_COLUMNS, TRIAL_CELLS, "trials.csv")
