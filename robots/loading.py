@@ -40,8 +40,17 @@ import mujoco
 import numpy as np
 
 from .errors import ModelError, UnknownNameError
+from .files import kind_problem, read_regular
 
 NEGLIGIBLE_MASS = 1e-3  # [kg], given to a moving body without mass
+MAX_MODEL_BYTES = 64 << 20  # [bytes] the largest model file (and each file it includes) read
+# The most links (URDF) or bodies (MJCF, its includes and replicates counted) a model may have. MuJoCo's
+# compile time grows about as the cube of a chain's length (0.1 s at 300 links, 3 s at 1,000, half an hour
+# at 10,000, without a line of output); a robot arm has tens.
+MAX_LINKS = 500
+_FILE_ATTRS = ("file", "fileback", "filedown", "filefront", "fileleft", "fileright", "fileup")
+_ASSET_DIRS = {"mesh": "meshdir", "skin": "meshdir", "texture": "texturedir", "hfield": "assetdir",
+               "model": "assetdir"}
 NEGLIGIBLE_INERTIA = 1e-6  # [kg m^2]
 MESH_FORMATS = (".stl", ".obj", ".msh")  # the mesh files MuJoCo reads
 
@@ -76,7 +85,7 @@ def _fmt(x: float) -> str:
 
 
 def _read_text(path: Path) -> str:
-    raw = path.read_bytes()
+    raw = read_regular(path, MAX_MODEL_BYTES, ModelError, f"robot model file {path}")
     try:
         return raw.decode("utf-8")
     except UnicodeDecodeError as e:  # MuJoCo would take the bytes, and names would not decode later
@@ -416,6 +425,137 @@ def _lock_off_chain(spec: mujoco.MjSpec, site_body, path: Path, notes: list[str]
     return locked
 
 
+def _mjcf_root(path: Path, text: str):
+    try:
+        return ET.fromstring(text)
+    except ET.ParseError:
+        return None  # MuJoCo's parser reports it, with the line
+
+
+def _scan_files(path: Path, root, main_dir: Path, seen: set, depth: int = 0) -> int:
+    """Check every file an MJCF names (included files, meshes, textures, height fields, models) before MuJoCo
+    opens it: each that exists must be a regular file (a FIFO would block MuJoCo for ever); included files are
+    scanned in turn. Returns the bodies of the model, replicated ones counted as often as they are made.
+
+    Raises:
+        ModelError: a named file that is a FIFO, a device, a directory or a symbolic link loop; includes nested
+            deeper than 32 or in a cycle; a file larger than MAX_MODEL_BYTES.
+    """
+    if depth > 32:
+        raise ModelError(f"robot model {path}: includes nested deeper than 32 files (a cycle?)")
+    dirs = {}
+    for comp in root.iter("compiler"):
+        for k in ("meshdir", "texturedir", "assetdir"):
+            if comp.get(k) is not None:
+                dirs[k] = comp.get(k)
+
+    def candidates(tag: str, name: str) -> list[Path]:
+        f = Path(name)
+        if f.is_absolute():
+            return [f]
+        out = [path.parent / f, main_dir / f]
+        sub = dirs.get(_ASSET_DIRS.get(tag, ""), dirs.get("assetdir"))
+        if sub is not None:
+            out = [main_dir / sub / f, path.parent / sub / f] + out
+        return list(dict.fromkeys(out))
+
+    for el in root.iter():
+        for attr in _FILE_ATTRS:
+            name = el.get(attr)
+            if not name:
+                continue
+            for c in candidates(el.tag, name):
+                why = kind_problem(c)
+                if why and why != "does not exist":
+                    raise ModelError(f"robot model {path}: the file of its <{el.tag} {attr}=\"{name}\"> ({c}) {why}")
+    bodies = _count_bodies(root)
+    for inc in root.iter("include"):
+        name = inc.get("file")
+        if not name:
+            continue
+        for c in candidates("include", name):
+            if kind_problem(c):
+                continue
+            key = os.path.realpath(c)
+            if key in seen:
+                raise ModelError(f"robot model {path}: {c} includes itself (through {name!r})")
+            sub = _mjcf_root(c, _read_text(c))
+            if sub is not None:
+                bodies += _scan_files(c, sub, main_dir, seen | {key}, depth + 1)
+            break
+    return bodies
+
+
+def _count_bodies(el, times: int = 1) -> int:
+    """Bodies under ``el``, each ``<replicate count=N>`` multiplying what it holds."""
+    n = 0
+    for child in el:
+        k = times
+        if child.tag == "replicate":
+            try:
+                k = times * max(1, int(child.get("count", "1")))
+            except ValueError:
+                pass
+        n += (times if child.tag == "body" else 0) + _count_bodies(child, k)
+    return n
+
+
+def _check_size(path: Path, links: int, what: str) -> None:
+    if links > MAX_LINKS:
+        raise ModelError(f"robot model {path}: {links} {what}; ikbench loads models of at most {MAX_LINKS} (MuJoCo's "
+                         f"compile time grows as about the cube of a chain's length; a robot arm has tens)")
+
+
+def _urdf_ranges(root) -> dict[str, tuple[str, float, float]]:
+    """joint name -> (type, lower, upper) of the revolute and prismatic joints of a URDF (absent: 0, the
+    URDF's default)."""
+    out = {}
+    if root is None:
+        return out
+    for j in root.iter("joint"):
+        kind, name = j.get("type"), j.get("name")
+        if kind not in ("revolute", "prismatic") or name is None:
+            continue
+        lim = j.find("limit")
+        try:
+            lo = float(lim.get("lower", "0")) if lim is not None else 0.0
+            hi = float(lim.get("upper", "0")) if lim is not None else 0.0
+        except ValueError:
+            continue  # MuJoCo's parser reports it
+        out[name] = (kind, lo, hi)
+    return out
+
+
+def _check_ranges(spec: mujoco.MjSpec, site_body, path: Path, root, lock) -> None:
+    """ModelError for a joint on the end effector's chain whose range is inverted or empty: MuJoCo quietly
+    makes such a joint unlimited, and the run would benchmark an arm with a joint the file does not have."""
+    on_chain = _chain_bodies(site_body)
+    locked = set(lock if isinstance(lock, (list, tuple, set, Mapping)) else [lock] if lock else [])
+    urdf = _urdf_ranges(root) if root is not None else None
+    for j in spec.joints:
+        if j.parent.name not in on_chain or not j.name or j.name in locked:
+            continue
+        if urdf is not None:
+            if j.name not in urdf:
+                continue
+            kind, lo, hi = urdf[j.name]
+            where = f"{kind} joint {j.name!r} has lower {_fmt(lo)} and upper {_fmt(hi)}"
+        else:
+            if j.type not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE) \
+                    or j.limited == mujoco.mjtLimited.mjLIMITED_FALSE:
+                continue
+            lo, hi = (float(v) for v in j.range)
+            if lo == hi == 0.0:  # MuJoCo's default: no range given, the joint is unlimited
+                continue
+            where = f"joint {j.name!r} has range=\"{_fmt(lo)} {_fmt(hi)}\""
+        if lo > hi:
+            raise ModelError(f"robot model {path}: {where}: the lower limit is above the upper one; write "
+                             f"them in order (MuJoCo would silently make the joint unlimited)")
+        if lo == hi:
+            raise ModelError(f"robot model {path}: {where}: equal limits, so the joint cannot move; give its "
+                             f"range, make it continuous, or lock it (lock = [{j.name!r}])")
+
+
 def compile_model(path: Path, ee_site: str, geometry: bool | None = None, package_path=None,
                   lock=None) -> Compiled:
     """Read, adjust (see the module docstring) and compile an MJCF or URDF file.
@@ -436,6 +576,14 @@ def compile_model(path: Path, ee_site: str, geometry: bool | None = None, packag
     """
     text = _read_text(path)
     urdf = path.suffix.lower() == ".urdf"
+    if urdf:
+        tree = _urdf_tree(text)
+        if tree is not None:
+            _check_size(path, sum(1 for _ in tree.iter("link")), "links")
+    else:
+        tree = _mjcf_root(path, text)
+        if tree is not None:
+            _check_size(path, _scan_files(path, tree, path.parent, {os.path.realpath(path)}), "bodies")
     try:
         spec = mujoco.MjSpec.from_file(str(path))
     except Exception as e:  # MuJoCo raises ValueError with "XML Error: ... line N"
@@ -464,6 +612,7 @@ def compile_model(path: Path, ee_site: str, geometry: bool | None = None, packag
             raise UnknownNameError("ee_site", ee_site, site_names, where)
         body.add_site(name=ee_site, pos=[0.0, 0.0, 0.0])
         site_body = body
+    _check_ranges(spec, site_body, path, root if urdf else None, lock)
     _fix_inertia(spec, notes)
     locked = _lock_off_chain(spec, site_body, path, notes, _lock_requests(spec, lock, path))
     try:

@@ -278,3 +278,133 @@ def test_load_of_a_non_string_names_the_type_and_the_valid_names():
         assert str(err.value) == (f"robot must be a name or a path, got {bad!r} (a {kind}); "
                                   "known names: gen3, iiwa7, panda, planar2, planar3, scara, ur5e, ur5e-rail")
 
+
+
+# --- joint ranges that MuJoCo would quietly drop ------------------------------------------------------------------
+
+@pytest.mark.parametrize("rng,what", [
+    ("3.05 -3.05", 'joint \'j\' has range="3.05 -3.05": the lower limit is above the upper one; write them in order '
+                   "(MuJoCo would silently make the joint unlimited)"),
+    ("0.5 0.5", "joint 'j' has range=\"0.5 0.5\": equal limits, so the joint cannot move; give its range, make it "
+                "continuous, or lock it (lock = ['j'])"),
+])
+def test_an_mjcf_range_that_is_inverted_or_empty_is_refused(tmp_path, rng, what):
+    """MuJoCo makes a joint with range="3.05 -3.05" unlimited without a word; the benchmark would then run an arm
+    with a joint the file does not have, so the file is refused, naming the joint."""
+    p = write(tmp_path, "arm.xml", body(ONE_HINGE.replace('name="j"', f'name="j" range="{rng}"')))
+    assert load_error(ModelError, str(p)) == f"robot model {p}: {what}"
+
+
+@pytest.mark.parametrize("limit,what", [
+    ('lower="2" upper="-2"', "revolute joint 'elbow' has lower 2 and upper -2: the lower limit is above the upper "
+                             "one; write them in order (MuJoCo would silently make the joint unlimited)"),
+    ('lower="1" upper="1"', "revolute joint 'elbow' has lower 1 and upper 1: equal limits, so the joint cannot "
+                            "move; give its range, make it continuous, or lock it (lock = ['elbow'])"),
+    ("", "revolute joint 'elbow' has lower 0 and upper 0: equal limits, so the joint cannot move; give its range, "
+         "make it continuous, or lock it (lock = ['elbow'])"),
+])
+def test_a_urdf_joint_with_inverted_or_equal_limits_is_refused_not_made_continuous(tmp_path, limit, what):
+    """A revolute URDF joint whose lower limit is above, or equal to, its upper one (0 and 0 when the file gives
+    neither) would load as a continuous joint with a note only in run.json: refused instead."""
+    text = TINY_URDF.replace('<limit lower="-2.5" upper="2.5" effort="1" velocity="1"/>',
+                             f'<limit {limit} effort="1" velocity="1"/>')
+    p = write(tmp_path, "tiny.urdf", text)
+    assert load_error(ModelError, str(p), ee_site="tool") == f"robot model {p}: {what}"
+    r = robots.load(str(p), ee_site="tool", lock=["elbow"])  # locked, the joint's range does not matter
+    assert r.joint_names == ("shoulder",)
+
+
+def test_an_unlimited_mjcf_joint_and_a_continuous_urdf_joint_still_load(tmp_path):
+    """No range (MuJoCo's 0 0), limited="false" with any range, and a URDF continuous joint: unlimited, as
+    the file says."""
+    for attrs in ("", 'limited="false" range="2 1"'):
+        p = write(tmp_path, "arm.xml", body(ONE_HINGE.replace('name="j"', f'name="j" {attrs}')))
+        assert robots.load(str(p)).continuous == (True,)
+    text = TINY_URDF.replace('name="elbow" type="revolute"', 'name="elbow" type="continuous"')
+    assert robots.load(str(write(tmp_path, "c.urdf", text)), ee_site="tool").continuous == (False, True)
+
+
+# --- files that are no files: nothing blocks, nothing reads for ever -------------------------------------------
+
+def _load_in_a_process(*args, **kwargs) -> tuple[int, str]:
+    """robots.load(*args, **kwargs) in a fresh interpreter that must end within 60 s: (exit code, the error's
+    type and message)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, robots\n"
+            "try:\n"
+            f"    robots.load(*{args!r}, **{kwargs!r})\n"
+            "except Exception as e:\n"
+            "    print(type(e).__name__ + ': ' + str(e)); sys.exit(3)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    return r.returncode, r.stdout.strip()
+
+
+def test_a_fifo_included_by_an_mjcf_is_refused_not_waited_on(tmp_path):
+    """<include file="inc.xml"/> where inc.xml is a FIFO (or a mesh file that is one): MuJoCo would block on it
+    for ever; the loader names it at once."""
+    import os
+
+    os.mkfifo(tmp_path / "inc.xml")
+    main = write(tmp_path, "arm.xml", body(ONE_HINGE, before='  <include file="inc.xml"/>\n'))
+    code, out = _load_in_a_process(str(main))
+    assert code == 3 and out == (f'ModelError: robot model {main}: the file of its <include file="inc.xml"> '
+                                 f"({tmp_path / 'inc.xml'}) is a FIFO, not a regular file"), out
+    os.mkfifo(tmp_path / "part.stl")
+    mesh = write(tmp_path, "mesh.xml", body(ONE_HINGE, before='  <asset><mesh name="m" file="part.stl"/></asset>\n'))
+    code, out = _load_in_a_process(str(mesh))
+    assert code == 3 and "the file of its <mesh file=\"part.stl\">" in out and "is a FIFO" in out, out
+
+
+@pytest.mark.parametrize("kind", ["fifo", "link-to-dev-zero", "link-loop", "dangling-link"])
+def test_a_model_path_that_is_no_regular_file_says_what_it_is(tmp_path, kind):
+    """A FIFO, a link to /dev/zero or a link loop is not "file not found", and none is read or waited on."""
+    import os
+
+    p = tmp_path / "arm.xml"
+    if kind == "fifo":
+        os.mkfifo(p)
+        why = "is a FIFO, not a regular file"
+    elif kind == "link-to-dev-zero":
+        p.symlink_to("/dev/zero")
+        why = "is a character device (through a symbolic link), not a regular file"
+    elif kind == "link-loop":
+        (tmp_path / "b.xml").symlink_to(p)
+        p.symlink_to(tmp_path / "b.xml")
+        why = "is a symbolic link loop"
+    else:
+        p.symlink_to(tmp_path / "gone.xml")
+        why = f"is a symbolic link to {tmp_path / 'gone.xml'}, which does not exist"
+    code, out = _load_in_a_process(str(p))
+    assert (code, out) == (3, f"ModelError: robot model file {p} {why}")
+
+
+def _chain_urdf(n: int) -> str:
+    lines = ['<robot name="long">', '<link name="l0"/>']
+    for i in range(1, n + 1):
+        lines.append(f'<link name="l{i}"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" '
+                     f'ixz="0" iyz="0"/></inertial></link>')
+        lines.append(f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
+                     f'<origin xyz="0.01 0 0"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" '
+                     f'velocity="1"/></joint>')
+    return "\n".join(lines + ["</robot>"])
+
+
+def test_a_model_of_ten_thousand_links_is_refused_at_once(tmp_path):
+    """MuJoCo's compile time grows about as the cube of a chain's length (10,000 links: half an hour without a
+    line): refused in a second, naming the bound; replicated MJCF bodies count as often as they are made."""
+    import time
+
+    p = write(tmp_path, "long.urdf", _chain_urdf(10_000))
+    t0 = time.monotonic()
+    msg = load_error(ModelError, str(p), ee_site="l10000")
+    assert time.monotonic() - t0 < 10
+    assert msg == (f"robot model {p}: 10001 links; ikbench loads models of at most 500 (MuJoCo's compile time "
+                   "grows as about the cube of a chain's length; a robot arm has tens)")
+    rep = write(tmp_path, "rep.xml", "<mujoco>\n  <worldbody>\n    <body name=\"b\">\n" + ONE_HINGE +
+                '      <replicate count="100"><replicate count="100"><body><geom size="0.01"/></body></replicate>'
+                "</replicate>\n    </body>\n  </worldbody>\n</mujoco>\n")
+    assert load_error(ModelError, str(rep)).startswith(f"robot model {rep}: 10001 bodies; ikbench loads models of "
+                                                       f"at most 500")
+    assert robots.load(str(write(tmp_path, "ok.urdf", _chain_urdf(50))), ee_site="l50").dof == 50

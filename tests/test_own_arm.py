@@ -266,6 +266,11 @@ def test_a_benchmark_file_runs_its_solver_variants_and_records_them(tmp_path, ca
     ("protocol = 'fast'", "protocol: invalid choice: 'fast' (choose from 'single', 'searches', 'time')"),
     ("n = 0", "n: must be a positive integer, got '0'"),
     ("n = '5'", "n: must be a number, got '5'"),
+    ("n = 100000000000000000000", "n: must be a positive integer at most 1000000000, got '100000000000000000000'"),
+    ("max_iters = 10000000000", "max_iters: must be a positive integer at most 1000000000, got '10000000000'"),
+    ("out = ''", "out: empty value ''; give a directory"),
+    ('out = "\\t"', "out: empty value '\\t'; give a directory"),
+    ("scheduler = ''", "scheduler: empty value ''; give an address such as tcp://host:8786"),
     ("tol = 'tight'", "tol: invalid choice: 'tight' (choose from 'default', 'strict', 'loose')"),
     ("[[robot]]\nname = 'panda'\neee = 'x'", "[[robot]] 1: unknown key 'eee'; known: ee, geometry, home, label, lock, "
                                             "name, package_path, path; did you mean 'ee'?"),
@@ -279,6 +284,11 @@ def test_a_benchmark_file_runs_its_solver_variants_and_records_them(tmp_path, ca
                                                           "mean 'damping'?"),
     ("[[solver]]\nuse = 'dls'\ndamping = -1", "[[solver]] 1: solver 'dls': damping=-1 is invalid; valid: > 0"),
     ("[[solver]]\ndamping = 1", "[[solver]] 1: use: the solver to use is missing (use = \"dls\")"),
+    ("[[solver]]\nlabel = 'dls(damping=0.2)'\nuse = 'dls'\ndamping = 0.05",
+     "[[solver]] 1: label 'dls(damping=0.2)' reads as dls with damping=0.2, but the table runs dls with "
+     "damping=0.05; give the label the table's parameters, or one that reads as no solver"),
+    ("[[solver]]\nlabel = 'lm'\nuse = 'dls'", "[[solver]] 1: label 'lm' is the name of another solver (this table "
+                                             "uses 'dls'); give a label that is no solver's name"),
     ("n = [", None),
 ])
 def test_bad_benchmark_file_keys_and_values_exit_2_with_one_line(text, msg, tmp_path, capsys):

@@ -58,14 +58,16 @@ from pathlib import Path
 import robots
 import solvers
 from robots.errors import RunError, UnknownNameError
+from robots.files import kind_problem, read_regular
 
-from ..reports.fmt import text_table
+from ..reports.fmt import safe, text_table
 from ..task.suites import SUITES
 from .remeasure import DEFAULT_CONFIRM, check_attempts, reruns
 from .runs import FLOOR_METRIC, METRICS, Run, load_run, time_ratio
 
 SELECTORS = ("robot", "solver", "suite")
 TOP_KEYS = ("baseline", "rule")
+MAX_RULES_BYTES = 1 << 20  # [bytes] the largest rules file read
 RATIO_METRIC = "time_ratio"  # the paired floor ratio of the run against the baseline (harness.ci.runs.time_ratio)
 GATE_METRICS = (*METRICS, RATIO_METRIC)
 RULE_KEYS = ("name", "baseline", *SELECTORS, *GATE_METRICS)
@@ -192,12 +194,12 @@ def load_rules(path: str | Path) -> list[Rule]:
     p = Path(path)
     if p.is_dir():
         raise RunError(f"rules {path}: is a directory; give the TOML rules file, e.g. {p / 'gates.toml'}")
-    if not p.is_file():
+    why = kind_problem(p)
+    if why == "does not exist":
         raise RunError(f"rules {path}: no such file")
+    raw = read_regular(p, MAX_RULES_BYTES, RunError, f"rules {path}:")  # a FIFO or /dev/zero: refused, not read
     try:
-        data = tomllib.loads(p.read_text())
-    except OSError as e:
-        raise RunError(f"rules {path}: cannot read: {e.strerror or e}") from None
+        data = tomllib.loads(raw.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise RunError(f"rules {path}: not valid TOML: {e}") from None
     for k in data:
@@ -417,7 +419,7 @@ def run_gate(run_dir: str, rules_path: str, out=None, attempts: int = DEFAULT_CO
     rules = load_rules(rules_path)
     run = load_run(run_dir, "run")
     for line in warnings(rules, run):
-        print(f"gate: warning: {line}", file=sys.stderr)
+        print(safe(f"gate: warning: {line}"), file=sys.stderr)
     results = confirm(rules, run, evaluate(rules, run), attempts)
     print(format_table(results), file=out or sys.stdout)
     return 0 if all(r.passed for r in results) else 1

@@ -32,12 +32,13 @@ from pathlib import Path
 import robots
 import solvers
 from robots.errors import IKBenchError, InputError, unknown_message
+from robots.files import read_regular
 
 from ..run import config
 from ..run.specs import (ROBOT_KEYS, RobotRef, SolverSpec, check_params, looks_like_path, parse_robot, parse_solver,
                          split_ee)
 from ..task import suites
-from .args import nonneg_int, pos_float, pos_int
+from .args import bounded_float, bounded_int
 
 
 def _names(v):
@@ -60,6 +61,16 @@ def _text(v):
     return v
 
 
+def _nonempty(what: str):
+    """A string that is not empty (an empty path is not "here"), as --out '' and --scheduler '' are refused."""
+    def check(v):
+        v = _text(v)
+        if not v.strip():
+            raise argparse.ArgumentTypeError(f"empty value {v!r}; give {what}")
+        return v
+    return check
+
+
 def _typed(kind):
     """A CLI argument type applied to a TOML value (numbers only: "5" is no number in a file)."""
     def check(v):
@@ -80,18 +91,25 @@ def _choice(choices):
 # file key -> (the ``ikbench run`` option's dest, how the value is checked)
 OPTIONS = {
     "robots": ("robots", _names), "solvers": ("solvers", _names), "suites": ("suites", _names),
-    "n": ("n", _typed(pos_int)), "seed": ("seed", _typed(nonneg_int)), "start": ("start", _choice(suites.STARTS)),
+    "n": ("n", _typed(bounded_int(config.MAX_N))), "seed": ("seed", _typed(bounded_int(config.MAX_SEED, low=0))),
+    "start": ("start", _choice(suites.STARTS)),
     "tol": ("tol", _choice(tuple(config.TOLERANCES))), "strict": ("strict", _bool),
-    "tol_pos": ("tol_pos", _typed(pos_float)), "tol_rot": ("tol_rot", _typed(pos_float)),
-    "protocol": ("protocol", _choice(config.PROTOCOLS)), "searches": ("searches", _typed(pos_int)),
-    "budget_ms": ("budget_ms", _typed(pos_float)), "max_iters": ("max_iters", _typed(pos_int)),
-    "timeout": ("timeout", _typed(pos_float)), "workers": ("workers", _typed(pos_int)),
-    "batch": ("batch", _bool), "quick": ("quick", _bool), "out": ("out", _text),
-    "executor": ("executor", _choice(config.EXECUTORS)), "scheduler": ("scheduler", _text),
+    "tol_pos": ("tol_pos", _typed(bounded_float(config.MAX_TOL_POS, " m"))),
+    "tol_rot": ("tol_rot", _typed(bounded_float(config.MAX_TOL_ROT, " rad"))),
+    "protocol": ("protocol", _choice(config.PROTOCOLS)),
+    "searches": ("searches", _typed(bounded_int(config.MAX_SEARCHES))),
+    "budget_ms": ("budget_ms", _typed(bounded_float(config.MAX_BUDGET_MS, " ms"))),
+    "max_iters": ("max_iters", _typed(bounded_int(config.MAX_ITERS))),
+    "timeout": ("timeout", _typed(bounded_float(config.MAX_TIMEOUT, " s"))),
+    "workers": ("workers", _typed(bounded_int(config.MAX_WORKERS))),
+    "batch": ("batch", _bool), "quick": ("quick", _bool), "out": ("out", _nonempty("a directory")),
+    "executor": ("executor", _choice(config.EXECUTORS)),
+    "scheduler": ("scheduler", _nonempty("an address such as tcp://host:8786")),
     "package_path": ("package_path", _names),
-    "sim": ("sim", _choice(config.SIM_MODES)), "sim_n": ("sim_n", _typed(pos_int)),
+    "sim": ("sim", _choice(config.SIM_MODES)), "sim_n": ("sim_n", _typed(bounded_int(config.MAX_N))),
 }
 TABLES = ("robot", "solver")
+MAX_BYTES = 1 << 20  # [bytes] the largest benchmark file: a file of runs of a thousand robots is a tenth of it
 
 
 @dataclass
@@ -110,10 +128,9 @@ def read(path, package_path=None) -> BenchFile:
 
     ``package_path`` (the ``--package-path`` folders) replaces the file's own top-level one."""
     path = Path(path)
+    raw = read_regular(path, MAX_BYTES, InputError, f"--config {path}:")
     try:
-        data = tomllib.loads(path.read_text())
-    except OSError as e:
-        raise InputError(f"--config {path}: cannot read it ({e.strerror or e})") from None
+        data = tomllib.loads(raw.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise InputError(f"{path}: not valid TOML ({' '.join(str(e).split())})") from None
     out = BenchFile(path)
@@ -219,4 +236,25 @@ def _solver_table(where: str, t: dict) -> SolverSpec:
         check_params(use, params, f"solver {label!r}")
     except IKBenchError as e:
         raise InputError(f"{where}: {e}") from None
+    _check_label(where, label, use, params)
     return SolverSpec(label, use, params)
+
+
+def _check_label(where: str, label: str, use: str, params: dict) -> None:
+    """InputError for a label that reads as another solver than its table's: the name of another registered
+    solver, or ``name(key=value)`` with another name or other parameters (every report would show it)."""
+    if label == use:
+        return
+    if label in solvers.REGISTRY:
+        raise InputError(f"{where}: label {label!r} is the name of another solver (this table uses {use!r}); give "
+                         f"a label that is no solver's name")
+    try:
+        spec = parse_solver(label, groups=False)[0]
+    except IKBenchError:
+        return  # a label of its own, not a solver's text
+    if spec.use != use or spec.params != params:
+        said = ", ".join(f"{k}={v!r}" for k, v in spec.params.items())
+        given = ", ".join(f"{k}={v!r}" for k, v in params.items()) or "no parameters"
+        raise InputError(f"{where}: label {label!r} reads as {spec.use} with {said or 'no parameters'}, but the "
+                         f"table runs {use} with {given}; give the label the table's parameters, or one that "
+                         f"reads as no solver")

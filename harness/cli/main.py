@@ -12,6 +12,7 @@ import argparse
 import os
 import signal
 import sys
+import warnings
 
 import robots
 import solvers
@@ -19,6 +20,8 @@ from robots.errors import IKBenchError
 
 from .. import _interrupted_at_start
 from ..reports import html, paired, table
+from ..reports.fmt import safe, safe_lines
+from ..rundir.io import discard_pending
 from ..run.config import DEFAULT_ROBOTS, load_plugins
 from ..task import suites
 from . import bench, ci, plot, run
@@ -30,8 +33,15 @@ class Parser(argparse.ArgumentParser):
     """argparse with one-line errors ("ikbench: error: ..."), exit code 2."""
 
     def error(self, message):
-        print(f"ikbench: error: {message}", file=sys.stderr)
+        print(f"ikbench: error: {safe(message)}", file=sys.stderr)
         sys.exit(2)
+
+    def _print_message(self, message, file=None):
+        """argparse's, without its silence on a failed write: ``--help > /dev/full`` is exit 2, not 0."""
+        if message:
+            if file is None:  # print_help to a standard output that is closed (>&-)
+                raise ValueError("standard output is closed")
+            file.write(message)
 
 
 def _value(v) -> str:
@@ -83,7 +93,7 @@ def cmd_report(args) -> int:
         text += "\n\n" + paired.format_paired(args.dir, *paired.parse_pair(args.paired))
     print(text)
     if args.html:
-        print(html.write_html(args.dir))
+        print(safe(html.write_html(args.dir)))
     return 0
 
 
@@ -119,23 +129,50 @@ def _discard_stdout() -> None:
 
 def error(text: str) -> int:
     """Print the one-line message of exit code 2 and return 2."""
-    print(f"ikbench: error: {' '.join(str(text).split())}", file=sys.stderr)
+    print(f"ikbench: error: {safe(' '.join(str(text).split()))}", file=sys.stderr)
     return 2
 
 
+def _showwarning(message, category, filename, lineno, file=None, line=None):
+    """Python's warning line, with the control characters of its text escaped (a label may be in it)."""
+    text = warnings.formatwarning(message, category, filename, lineno, line)
+    try:
+        (file or sys.stderr).write(safe_lines(text.rstrip("\n")) + "\n")
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
 def main(argv=None) -> int:
+    warnings.showwarning = _showwarning
     try:
         if signal.getsignal(signal.SIGINT) is _interrupted_at_start:  # imports done: Ctrl-C is ours now
             signal.signal(signal.SIGINT, signal.default_int_handler)
         return _main(argv)
     except KeyboardInterrupt:  # Ctrl-C outside a run (which says how to resume): no traceback
+        discard_pending()  # no temporary file of a write it stopped is left
         print("ikbench: interrupted", file=sys.stderr)
         return 130
 
 
 def _main(argv=None) -> int:
     ap = build_parser()
-    args = ap.parse_args(argv)
+    try:
+        try:
+            args = ap.parse_args(argv)
+        except SystemExit as e:  # --help printed, or a parse error (already one line)
+            if e.code not in (0, None):
+                raise
+            if sys.stdout is not None:
+                sys.stdout.flush()  # --help > /dev/full: the help must have been written
+            return 0
+    except BrokenPipeError:  # `ikbench --help | head`
+        _discard_stdout()
+        return 0
+    except OSError as err:
+        _discard_stdout()
+        return error(f"cannot write standard output: {err.strerror or err}")
+    except (ValueError, AttributeError):  # standard output closed (>&-)
+        return error("standard output is closed; redirect it (> FILE, or > /dev/null to discard it)")
     if sys.stdout is None:  # started with standard output closed (>&-): the results would go nowhere
         return error("standard output is closed; redirect it (> FILE, or > /dev/null to discard it)")
     try:

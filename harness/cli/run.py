@@ -15,14 +15,16 @@ import solvers
 from robots.errors import InputError, RunError
 
 from ..reports import table
+from ..reports.fmt import safe
 from ..rundir import lock
+from ..rundir.io import discard_pending
 from ..rundir.meta import RunMeta
 from ..rundir.reader import not_a_run
 from ..run import config, run
 from ..run.specs import unique_labels
 from ..task import suites
 from . import benchfile
-from .args import bounded_float, bounded_int, names, nonneg_int, pos_float, pos_int, solver_tokens
+from .args import bounded_float, bounded_int, names, solver_tokens
 
 TOL_TEXT = {"default": "1e-4 m, 1e-3 rad", "strict": "1e-5 m, 1e-4 rad", "loose": "5e-3 m, 0.05 rad"}
 RUN_RESULT_OPTIONS = ("robots", "solvers", "suites", "n", "seed", "start", "tol_pos", "tol_rot", "strict", "tol",
@@ -50,17 +52,21 @@ def add_subcommand(sub) -> None:
                         "own; name(key=value,...) sets parameters (ikbench list --params NAME)")
     p.add_argument("--suites", type=names, metavar="X,..",
                    help=f"suites of {', '.join(suites.SUITES)} (default: {','.join(suites.DEFAULT_SUITES)})")
-    p.add_argument("--n", type=pos_int, metavar="N", help=f"trials per robot x solver x suite (default {config.DEFAULT_N})")
+    p.add_argument("--n", type=bounded_int(config.MAX_N), metavar="N",
+                   help=f"trials per robot x solver x suite (default {config.DEFAULT_N}; at most {config.MAX_N})")
     p.add_argument("--sim", choices=config.SIM_MODES,
                    help="how the sim suites move the arm: dynamic (default; MuJoCo with gravity, position actuators "
                         "tracking the command) or kinematic (q += the command)")
-    p.add_argument("--sim-n", type=pos_int, metavar="N",
+    p.add_argument("--sim-n", type=bounded_int(config.MAX_N), metavar="N",
                    help=f"episodes per robot x solver x sim suite (default: --n if given, else {config.DEFAULT_SIM_N}; "
                         f"{config.QUICK_SIM_N} with --quick)")
-    p.add_argument("--seed", type=nonneg_int, metavar="S", help="run seed (default 0)")
+    p.add_argument("--seed", type=bounded_int(config.MAX_SEED, low=0), metavar="S",
+                   help="run seed (default 0; at most 2^63 - 1)")
     p.add_argument("--start", choices=suites.STARTS, help="start configurations: random (default) or home")
-    p.add_argument("--tol-pos", type=pos_float, metavar="M", help="position tolerance [m] (default 1e-4)")
-    p.add_argument("--tol-rot", type=pos_float, metavar="RAD", help="rotation tolerance [rad] (default 1e-3)")
+    p.add_argument("--tol-pos", type=bounded_float(config.MAX_TOL_POS, " m"), metavar="M",
+                   help=f"position tolerance [m] (default 1e-4; at most {config.MAX_TOL_POS:g})")
+    p.add_argument("--tol-rot", type=bounded_float(config.MAX_TOL_ROT, " rad"), metavar="RAD",
+                   help="rotation tolerance [rad] (default 1e-3; at most pi)")
     p.add_argument("--tol", choices=tuple(config.TOLERANCES), metavar="PRESET",
                    help="tolerance preset: default (1e-4 m, 1e-3 rad), strict (1e-5 m, 1e-4 rad, TRAC-IK's), "
                         "loose (5e-3 m, 0.05 rad, the cuRobo and PyRoki papers')")
@@ -68,14 +74,15 @@ def add_subcommand(sub) -> None:
     p.add_argument("--protocol", choices=config.PROTOCOLS,
                    help="single: one search per target; searches (default): every solver gets --searches searches "
                         "from the same seeded starts; time: the same --budget-ms per target")
-    p.add_argument("--searches", type=pos_int, metavar="N",
+    p.add_argument("--searches", type=bounded_int(config.MAX_SEARCHES), metavar="N",
                    help=f"searches per target under --protocol searches (default {config.DEFAULT_SEARCHES})")
-    p.add_argument("--budget-ms", type=pos_float, metavar="MS",
-                   help=f"time per target under --protocol time [ms] (default {config.DEFAULT_BUDGET_MS:g}); "
-                        "machine-dependent")
+    p.add_argument("--budget-ms", type=bounded_float(config.MAX_BUDGET_MS, " ms"), metavar="MS",
+                   help=f"time per target under --protocol time [ms] (default {config.DEFAULT_BUDGET_MS:g}; at most "
+                        "--timeout); machine-dependent")
     p.add_argument("--max-iters", type=bounded_int(config.MAX_ITERS), metavar="K",
                    help=f"iteration cap per search (default {config.DEFAULT_MAX_ITERS})")
-    p.add_argument("--workers", type=pos_int, metavar="K", help=f"worker processes (default: cores, {os.cpu_count()})")
+    p.add_argument("--workers", type=bounded_int(config.MAX_WORKERS), metavar="K",
+                   help=f"worker processes (default: cores, {os.cpu_count()}; at most {config.MAX_WORKERS})")
     p.add_argument("--out", metavar="DIR", help="output directory (default results/runs/<UTC timestamp>)")
     p.add_argument("--quick", action="store_true", default=None, help=f"n={config.QUICK_N}: a smoke run of a minute or less")
     p.add_argument("--timeout", type=bounded_float(config.MAX_TIMEOUT, " s"), metavar="S",
@@ -92,23 +99,18 @@ def add_subcommand(sub) -> None:
 
 
 def check_out(out: Path) -> None:
-    """RunError unless ``out`` can become a new run directory; writes nothing."""
+    """RunError when ``out`` cannot become a run directory, as far as can be told without its lock (it is a
+    file, or it cannot be made); writes nothing. Whether it already holds a run is decided under the lock
+    (:func:`harness.run.loop.check_new`)."""
     if out.exists():
         if not out.is_dir():
             raise RunError(f"--out {out}: exists and is not a directory")
-        if lock.holder(out) is not None:
-            raise lock.in_use(out, "--out")
-        if (out / "run.json").exists():
-            raise RunError(f"--out {out}: already holds a run; continue it with --resume {out} or choose another --out")
-        if any(p.name != lock.LOCK for p in out.iterdir()):  # a stale lock alone is an empty directory
-            raise RunError(f"--out {out}: exists and is not empty")
-        probe_dir = out
-    else:
-        probe_dir = out.parent
-        while not probe_dir.exists():
-            probe_dir = probe_dir.parent
-        if not probe_dir.is_dir():
-            raise RunError(f"--out {out}: not writable ({probe_dir} is not a directory)")
+        return
+    probe_dir = out.parent
+    while not probe_dir.exists():
+        probe_dir = probe_dir.parent
+    if not probe_dir.is_dir():
+        raise RunError(f"--out {out}: not writable ({probe_dir} is not a directory)")
     try:
         probe = tempfile.mkdtemp(prefix=".ikbench-probe-", dir=probe_dir)
         os.rmdir(probe)
@@ -241,8 +243,6 @@ def resume_config(args):
     meta_path = out / "run.json"
     if not meta_path.is_file():
         raise not_a_run(out, "has no run.json", "--resume")
-    if lock.holder(out) is not None:
-        raise lock.in_use(out, "--resume")
     try:
         meta = RunMeta.read(meta_path)
         cfg_d = dict(meta.data["args"])
@@ -297,17 +297,30 @@ def resume_advice(out: Path) -> str:
 
 
 def cmd_run(args) -> int:
+    """``ikbench run``: the directory's lock is taken before anything in it is read (its run.json on resume,
+    whether it is empty) and held until the report is printed."""
     if args.resume is not None:
-        cfg, out = resume_config(args)
-    else:
-        cfg, out = run_config(args)
-        check_out(out)
+        _check_text_options(args)
+        out = Path(args.resume)
+        if not out.is_dir():
+            raise not_a_run(out, "has no run.json", "--resume")
+        with lock.RunLock(out, "--resume", create=False):
+            cfg, out = resume_config(args)
+            return _run(args, cfg, out)
+    cfg, out = run_config(args)
+    check_out(out)
+    with lock.RunLock(out, "--out"):
+        return _run(args, cfg, out)
+
+
+def _run(args, cfg, out: Path) -> int:
     t0 = time.monotonic()
     try:
         res = run(cfg, out, resume=args.resume is not None, progress=not args.no_progress)
     except KeyboardInterrupt:
+        discard_pending()
         if resumable(out):
-            print(f"ikbench: interrupted; continue with: ikbench run --resume {out}", file=sys.stderr)
+            print(safe(f"ikbench: interrupted; continue with: ikbench run --resume {out}"), file=sys.stderr)
         else:
             print("ikbench: interrupted before the run started; nothing to resume", file=sys.stderr)
         return 130
@@ -317,9 +330,9 @@ def cmd_run(args) -> int:
     except MemoryError:
         raise RunError(f"out of memory (--n {cfg.n}, --workers {cfg.workers}); " + resume_advice(out)) from None
     for s in res.skipped:
-        print(f"note: skipped {s['solver']} on {s['robot']}: {s['reason']}", file=sys.stderr)
+        print(safe(f"note: skipped {s['solver']} on {s['robot']}: {s['reason']}"), file=sys.stderr)
     if res.already_complete:
-        print(f"run {out} is already complete; nothing to do", file=sys.stderr)
+        print(safe(f"run {out} is already complete; nothing to do"), file=sys.stderr)
     print(table.report(out))
-    print(f"wrote {out} ({res.trials} trials in {time.monotonic() - t0:.1f} s)", file=sys.stderr)
+    print(safe(f"wrote {out} ({res.trials} trials in {time.monotonic() - t0:.1f} s)"), file=sys.stderr)
     return 0

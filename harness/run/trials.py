@@ -112,6 +112,10 @@ def _verdict(chk, cfg: RunConfig) -> tuple[bool, bool]:
 
 
 def _note(res, chk, success: bool, pose_ok: bool) -> str:
+    """The error text of a point trial: empty on a success (whatever the solver's status said: the re-check
+    decides), else why it failed."""
+    if success:
+        return ""
     if res.status in ("error", "timeout"):
         return res.message or res.status
     if pose_ok and not success:
@@ -319,8 +323,9 @@ def run_trajectory_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floo
         answers.append(q)
     row = trial_row(combo, trial, success=ok, pose_ok=pose_all, status=status, iterations=iters,
                     searches=len(trial.targets), pos_err=pos_max, rot_err=rot_max, max_dq_norm=step_max,
-                    max_dq_raw=raw_max, min_manipulability=manip_min, limit_violation=viol_max, error=note,
-                    q_answer=vector_cell(np.array(answers)), **given, **_times(total, iters, floor_s))
+                    max_dq_raw=raw_max, min_manipulability=manip_min, limit_violation=viol_max,
+                    error="" if ok else note, q_answer=vector_cell(np.array(answers)), **given,
+                    **_times(total, iters, floor_s))
     return row, [], frows
 
 
@@ -391,8 +396,8 @@ def warm_up(ctx: Context, trial, cfg: RunConfig) -> float:
             if s.many is not None:
                 s.many.solve(ctx.kin, trial.target, q0, cfg.tol_pos, cfg.tol_rot, s.many_n * s.cap, seed=None,
                              starts=np.array([q0, q0]))
-    except Exception:  # noqa: BLE001 (the trial itself will record what goes wrong)
-        pass
+    except (Exception, KeyboardInterrupt, SystemExit):  # noqa: BLE001 (the trial itself records what goes wrong;
+        pass  # a worker never gets Ctrl-C, so a KeyboardInterrupt or sys.exit here is the solver's own)
     finally:
         ctx.tick = tick
     return time.perf_counter() - t0

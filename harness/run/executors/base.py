@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
+from ...rundir.io import open_append
+from ...reports.fmt import safe
 from ...rundir.meta import RunMeta
 from ...task import suites
 from ..config import WARMUP_LIMIT, RunConfig
@@ -57,7 +59,7 @@ class Session:
         seen = self.__dict__.setdefault("_notes", set())
         if key not in seen:
             seen.add(key)
-            print(text, file=sys.stderr)
+            print(safe(text), file=sys.stderr)
 
     @property
     def output_log(self) -> Path:
@@ -66,7 +68,7 @@ class Session:
 
     def solver_output(self, text: str) -> None:
         """Append what a worker's solvers printed to :attr:`output_log`."""
-        with open(self.output_log, "a", encoding="utf-8", errors="replace") as f:
+        with open_append(self.output_log) as f:
             f.write(text)
 
     def calibrated(self, worker: int, floor_s: float) -> None:
