@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,23 +16,45 @@ def so3_log(R: np.ndarray) -> np.ndarray:
     Uses the skew part for small angles and the symmetric part near pi, where the
     skew part vanishes, so the result is accurate to machine precision everywhere.
     """
-    cos = (R[0, 0] + R[1, 1] + R[2, 2] - 1.0) * 0.5
+    return np.array(_log9(*np.asarray(R, dtype=float).ravel().tolist()))
+
+
+def log_of_product(R_target: np.ndarray, R: np.ndarray) -> tuple[float, float, float]:
+    """``so3_log(R_target @ R.T)`` as three floats, without forming the product as an array: the rotation
+    error of an iteration, in the loop every iterative solver shares."""
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = R_target.ravel().tolist()
+    b00, b01, b02, b10, b11, b12, b20, b21, b22 = R.ravel().tolist()
+    return _log9(a00 * b00 + a01 * b01 + a02 * b02, a00 * b10 + a01 * b11 + a02 * b12, a00 * b20 + a01 * b21 + a02 * b22,
+                 a10 * b00 + a11 * b01 + a12 * b02, a10 * b10 + a11 * b11 + a12 * b12, a10 * b20 + a11 * b21 + a12 * b22,
+                 a20 * b00 + a21 * b01 + a22 * b02, a20 * b10 + a21 * b11 + a22 * b12, a20 * b20 + a21 * b21 + a22 * b22)
+
+
+def _log9(r00, r01, r02, r10, r11, r12, r20, r21, r22) -> tuple[float, float, float]:
+    """:func:`so3_log` of the rotation matrix with these entries (row-major), in scalars."""
+    cos = (r00 + r11 + r22 - 1.0) * 0.5
     cos = min(1.0, max(-1.0, cos))
-    v = np.array((R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]))
-    sin = 0.5 * float(np.sqrt(v @ v))
-    angle = float(np.arctan2(sin, cos))
+    v0, v1, v2 = r21 - r12, r02 - r20, r10 - r01
+    sin = 0.5 * math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    angle = math.atan2(sin, cos)
     if angle < 1e-8:
-        return 0.5 * v  # first order: R ~ I + [w]x
-    if angle < np.pi - 1e-4:
-        return v * (angle / (2.0 * sin))
+        return 0.5 * v0, 0.5 * v1, 0.5 * v2  # first order: R ~ I + [w]x
+    if angle < math.pi - 1e-4:
+        k = angle / (2.0 * sin)
+        return v0 * k, v1 * k, v2 * k
     # Near pi: sym(R) - cos I = (1 - cos) a a^T, so its largest column is a multiple of the axis a;
     # normalise it, and take the sign from the skew part (any sign is right at exactly pi).
-    B = (R + R.T) * 0.5 - cos * np.eye(3)
-    i = int(np.argmax(np.diag(B)))
-    axis = B[:, i] / np.linalg.norm(B[:, i])
-    if axis @ v < 0:
-        axis = -axis
-    return axis * angle
+    b00, b11, b22 = r00 - cos, r11 - cos, r22 - cos
+    if b00 >= b11 and b00 >= b22:
+        x, y, z = b00, 0.5 * (r01 + r10), 0.5 * (r02 + r20)
+    elif b11 >= b22:
+        x, y, z = 0.5 * (r01 + r10), b11, 0.5 * (r12 + r21)
+    else:
+        x, y, z = 0.5 * (r02 + r20), 0.5 * (r12 + r21), b22
+    n = math.sqrt(x * x + y * y + z * z)
+    x, y, z = x / n, y / n, z / n
+    if x * v0 + y * v1 + z * v2 < 0.0:
+        x, y, z = -x, -y, -z
+    return x * angle, y * angle, z * angle
 
 
 def so3_exp(w: np.ndarray) -> np.ndarray:
@@ -47,7 +70,8 @@ def so3_exp(w: np.ndarray) -> np.ndarray:
 
 def rotation_angle(R: np.ndarray) -> float:
     """Angle [rad] of a rotation matrix, in [0, pi], accurate near 0 and pi."""
-    return float(np.sqrt(np.sum(so3_log(R) ** 2)))
+    w0, w1, w2 = _log9(*np.asarray(R, dtype=float).ravel().tolist())
+    return math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
 
 
 def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
@@ -173,5 +197,6 @@ class Pose:
 
 def pose_error(p_target, R_target, p, R) -> tuple[float, float]:
     """(|p_target - p| [m], angle(R_target R^T) [rad])."""
-    d = np.asarray(p_target) - np.asarray(p)
-    return float(np.sqrt(d @ d)), rotation_angle(np.asarray(R_target) @ np.asarray(R).T)
+    d0, d1, d2 = (np.asarray(p_target, dtype=float) - np.asarray(p, dtype=float)).tolist()
+    w0, w1, w2 = log_of_product(np.asarray(R_target, dtype=float), np.asarray(R, dtype=float))
+    return math.sqrt(d0 * d0 + d1 * d1 + d2 * d2), math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from robots.spatial import Pose, pose_error, so3_log
+from robots.spatial import Pose, log_of_product, pose_error
 
 from .base import IKResult, Param, SingularStep, Solver, positive_or_inf
 from .limits import Limits, limits_param, resolve
@@ -22,11 +22,11 @@ from .limits import Limits, limits_param, resolve
 def error_twist(p_target, R_target, p, R, out: np.ndarray, position_only: bool = False) -> np.ndarray:
     """Fill ``out`` (6,) with the error twist: position p_t - p [m], rotation log(R_t R^T) [rad]
     (zero for a position-only task)."""
-    out[:3] = p_target - p
+    np.subtract(p_target, p, out=out[:3])
     if position_only:
         out[3:] = 0.0
     else:
-        out[3:] = so3_log(R_target @ R.T)
+        out[3:] = log_of_product(R_target, R)
     return out
 
 
