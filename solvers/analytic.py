@@ -66,7 +66,7 @@ class PlanarGeometry:
         return cls(o1[:2].copy(), L1, L2, s1, s2, phi1 - s1 * q[0], (phi2 - phi1) - s2 * q[1])
 
 
-ARMS = {"ur5e": analytic_ur, "panda": analytic_panda, "iiwa7": analytic_iiwa}
+ARMS = {"ur5e": analytic_ur, "panda": analytic_panda, "iiwa7": analytic_iiwa, "iiwa14": analytic_iiwa}
 """The arms with a closed form, by robot name: the module whose ``geometry(kin)`` checks and packs it."""
 
 
@@ -97,7 +97,7 @@ class Arm:
 
 
 _ARMS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
-_KINDS = {"ur5e": _ak.ARM_UR, "panda": _ak.ARM_PANDA, "iiwa7": _ak.ARM_IIWA}
+_KINDS = {"ur5e": _ak.ARM_UR, "panda": _ak.ARM_PANDA, "iiwa7": _ak.ARM_IIWA, "iiwa14": _ak.ARM_IIWA}
 
 
 def arm_of(kin) -> tuple[Arm | None, str]:
@@ -173,7 +173,7 @@ class Analytic(Solver):
     **Arms** (:data:`ARMS`; :meth:`supports` checks the model's geometry): ``ur5e`` up to 8
     solutions of a pose (:mod:`solvers.analytic_ur`); ``panda`` up to 8 with joint 7 at ``q7``
     (default: the start's q7), or with ``q7_samples`` > 0 the family found at that many values of q7
-    over its range (:mod:`solvers.analytic_panda`); ``iiwa7`` up to 8 at arm angle ``psi``
+    over its range (:mod:`solvers.analytic_panda`); ``iiwa7`` and ``iiwa14`` up to 8 at arm angle ``psi``
     (default: the start's arm angle, :func:`solvers.analytic_iiwa.arm_angle`), or with
     ``psi_samples`` > 0 the family over that many arm angles in [-pi, pi)
     (:mod:`solvers.analytic_iiwa`). Each joint of a solution is given in the representative
@@ -199,7 +199,7 @@ class Analytic(Solver):
 
     name = "analytic"
     description = ("closed forms: 2-link planar arm (cosine rule); every solution of a pose for ur5e, panda "
-                   "(q7 given or swept) and iiwa7 (arm angle given or swept)")
+                   "(q7 given or swept), iiwa7 and iiwa14 (arm angle given or swept)")
     family = "analytic"
     PARAMS = {
         "elbow": Param("closest", one_of(*ELBOWS), " or ".join(ELBOWS),
@@ -210,9 +210,9 @@ class Analytic(Solver):
         "q7_samples": Param(0, _count, "an integer >= 0",
                             "panda: solve at this many values of q7 over its range (0: q7 alone)"),
         "psi": Param(None, _angle_or_none, "None (the start's arm angle) or a finite angle [rad]",
-                     "iiwa7: the arm angle"),
+                     "iiwa7, iiwa14: the arm angle"),
         "psi_samples": Param(0, _count, "an integer >= 0",
-                             "iiwa7: solve at this many arm angles over [-pi, pi) (0: psi alone)"),
+                             "iiwa7, iiwa14: solve at this many arm angles over [-pi, pi) (0: psi alone)"),
         "backend": Param("auto", one_of("auto", "numba", "python"), "auto or numba or python",
                          "arms: compiled kernels (auto: numba when available) or the interpreted fallback"),
     }
@@ -242,7 +242,7 @@ class Analytic(Solver):
         name = kin.robot.name
         if name == "panda":
             return ("sampled",) if self.q7_samples else ("joint", 6)
-        if name == "iiwa7":
+        if name in ("iiwa7", "iiwa14"):
             return ("sampled",) if self.psi_samples else ("arm_angle",)
         return ("pose",) if name in ARMS else None  # the planar arm's solve returns one answer
 

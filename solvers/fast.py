@@ -380,7 +380,7 @@ class FastLM(Solver):
 @register
 class AnalyticLM(FastLM):
     """The closed form polished by lm-fast's search (family hybrid): on a robot with a closed form
-    (:mod:`solvers.analytic`: the UR5e, the Panda at q0's q7, the iiwa7 at q0's arm angle) the first search
+    (:mod:`solvers.analytic`: the UR5e, the Panda at q0's q7, the iiwa7 and iiwa14 at q0's arm angle) the first search
     starts at the closed form's solution within the limits nearest q0, and the LM iteration polishes it;
     where the closed form has no solution within the limits there, it starts at q0, and every later search
     is lm-fast's. An iteration count of 0 means that the closed form's answer already met the tolerances.
@@ -390,7 +390,7 @@ class AnalyticLM(FastLM):
 
     name = "analytic+lm"
     family = "hybrid"
-    description = ("the closed form's solution nearest q0 (ur5e, panda, iiwa7) polished by lm-fast's compiled "
+    description = ("the closed form's solution nearest q0 (ur5e, panda, iiwa7, iiwa14) polished by lm-fast's compiled "
                    "Levenberg-Marquardt, lm-fast's searches after it")
     seeded = True
 

@@ -22,7 +22,7 @@ from robots import Pose, so3_log
 from solvers.analytic_iiwa import arm_angle
 from solvers.limits import full_turn_hinges
 
-ARMS = ("ur5e", "panda", "iiwa7")
+ARMS = ("ur5e", "panda", "iiwa7", "iiwa14")
 FK_TOL = 1e-10
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -36,7 +36,7 @@ def _params(robot: str, q) -> dict:
     """The parameters under which q is among the solutions: its q7 or its arm angle."""
     if robot == "panda":
         return {"q7": float(q[6])}
-    if robot == "iiwa7":
+    if robot in ("iiwa7", "iiwa14"):
         return {"psi": arm_angle(_kin(robot), q)}
     return {}
 
@@ -331,7 +331,7 @@ def test_solutions_call_returns_solves_solutions_as_one_array(robot):
     kin = _kin(robot)
     rng = np.random.default_rng(5)
     params = [{}, {"limits": "ignore"}] + ([{"q7_samples": 4}] if robot == "panda" else
-                                           [{"psi_samples": 3}] if robot == "iiwa7" else [])
+                                           [{"psi_samples": 3}] if robot in ("iiwa7", "iiwa14") else [])
     for kw in params:
         s = solvers.make("analytic", **kw)
         for _ in range(15):

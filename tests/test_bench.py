@@ -306,7 +306,7 @@ def test_recheck_rejects_limit_violations_and_misses():
 
 
 @pytest.mark.parametrize("argv,message", [
-    (["--robots", "pandda"], "unknown robot 'pandda'; known: gen3, iiwa7, panda, planar2, planar3, scara, ur5e, "
+    (["--robots", "pandda"], "unknown robot 'pandda'; known: gen3, iiwa14, iiwa7, panda, planar2, planar3, scara, ur5e, "
                              "ur5e-rail; did you mean 'panda'?"),
     (["--n", "0"], "argument --n: must be a positive integer, got '0'"),
     (["--peer-n", "-3"], "argument --peer-n: must be a positive integer, got '-3'"),

@@ -97,7 +97,7 @@ def test_list_shows_robots_with_dof_solvers_with_availability_and_suites(capsys)
 
 BAD = [
     (["run", "--robots", "pandda"],
-     "unknown robot 'pandda'; known: gen3, iiwa7, panda, planar2, planar3, scara, ur5e, ur5e-rail; "
+     "unknown robot 'pandda'; known: gen3, iiwa14, iiwa7, panda, planar2, planar3, scara, ur5e, ur5e-rail; "
      "did you mean 'panda'?"),
     (["run", "--suites", "reach"],
      "unknown suite 'reach'; known: near-singular, reachable, sim-path, sim-reach, sim-singular, trajectory, "
@@ -215,6 +215,6 @@ def test_bad_input_in_a_subprocess_prints_no_traceback(tmp_path):
     p = subprocess.run(IKBENCH + ["run", "--robots", "pandda", "--out", str(tmp_path / "o")], capture_output=True,
                        text=True, env=_env(), timeout=120)
     assert p.returncode == 2
-    assert p.stderr.splitlines() == ["ikbench: error: unknown robot 'pandda'; known: gen3, iiwa7, panda, planar2, "
+    assert p.stderr.splitlines() == ["ikbench: error: unknown robot 'pandda'; known: gen3, iiwa14, iiwa7, panda, planar2, "
                                      "planar3, scara, ur5e, ur5e-rail; did you mean 'panda'?"]
     assert not (tmp_path / "o").exists()

@@ -17,7 +17,7 @@ from robots.errors import InputError
 from solvers import fast
 from solvers.base import BatchResult
 
-ARMS = ("panda", "ur5e", "iiwa7")
+ARMS = ("panda", "ur5e", "iiwa7", "iiwa14")
 TOL_POS, TOL_ROT = 1e-5, 1e-4  # the strict tolerances of the goal
 BUDGET = 3000
 

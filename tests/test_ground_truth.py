@@ -23,7 +23,7 @@ from harness.task import suites
 from harness.task.branches import BranchOracle, _wrap, count_flips
 from robots import Pose
 
-ARMS = ("ur5e", "panda", "iiwa7")
+ARMS = ("ur5e", "panda", "iiwa7", "iiwa14")
 ROOT = Path(__file__).resolve().parents[1]
 
 

@@ -41,7 +41,7 @@ def robot(request) -> robots.Robot:
 
 def test_every_builtin_robot_is_covered():
     """The parametrisation covers exactly the eight robots of the design."""
-    assert ROBOTS == ["gen3", "iiwa7", "panda", "planar2", "planar3", "scara", "ur5e", "ur5e-rail"]
+    assert ROBOTS == ["gen3", "iiwa14", "iiwa7", "panda", "planar2", "planar3", "scara", "ur5e", "ur5e-rail"]
 
 
 # --- 1. chain model against MuJoCo ---------------------------------------------------------------
@@ -209,7 +209,8 @@ def test_ur5e_at_zero_is_the_stretched_dh_pose():
 
 
 # pybullet_data ships both arms. panda: our ee site is the frame of panda_link8 (the flange, the
-# fixed joint panda_joint8 0.107 m past joint 7 along its z; no hand). iiwa7: our ee site is the
+# fixed joint panda_joint8 0.107 m past joint 7 along its z; no hand). iiwa14 (pybullet_data's
+# kuka_iiwa is the LBR iiwa 14 R820: d1 0.36, d3 0.42, d5 0.40 m): our ee site is the
 # frame of lbr_iiwa_link_7 moved by the fixed offset (0, 0, 0.045) m along that frame's z, with
 # the same rotation (the media flange; the URDF has no flange link).
 # pybullet hands link poses back rounded to float32 (every coordinate of getLinkState's world
@@ -218,7 +219,7 @@ def test_ur5e_at_zero_is_the_stretched_dh_pose():
 # printed parameters) would fail.
 PYBULLET_REFERENCES = {
     "panda": ("franka_panda/panda.urdf", "panda_link8", (0.0, 0.0, 0.0)),
-    "iiwa7": ("kuka_iiwa/model.urdf", "lbr_iiwa_link_7", (0.0, 0.0, 0.045)),
+    "iiwa14": ("kuka_iiwa/model.urdf", "lbr_iiwa_link_7", (0.0, 0.0, 0.045)),
 }
 
 
@@ -233,7 +234,7 @@ def pybullet_client():
 
 @pytest.mark.parametrize("name", sorted(PYBULLET_REFERENCES))
 def test_fk_matches_pybullet_urdf(name, pybullet_client):
-    """panda and iiwa7 agree with pybullet's FK of pybullet_data's URDF to 1e-6 m and 1e-6 rad."""
+    """panda and iiwa14 agree with pybullet's FK of pybullet_data's URDF to 1e-6 m and 1e-6 rad."""
     pb, data_path, cid = pybullet_client
     urdf, link, offset = PYBULLET_REFERENCES[name]
     uid = pb.loadURDF(os.path.join(data_path, urdf), useFixedBase=True, physicsClientId=cid)

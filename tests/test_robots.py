@@ -12,7 +12,7 @@ import pytest
 import robots
 
 ROBOTS = robots.names()
-DOF = {"planar2": 2, "planar3": 3, "ur5e": 6, "panda": 7, "iiwa7": 7, "gen3": 7, "ur5e-rail": 7, "scara": 4}
+DOF = {"planar2": 2, "planar3": 3, "ur5e": 6, "panda": 7, "iiwa7": 7, "iiwa14": 7, "gen3": 7, "ur5e-rail": 7, "scara": 4}
 TWO_PI = 2 * np.pi
 
 
@@ -27,7 +27,7 @@ def robot(request) -> robots.Robot:
 
 def test_names_are_the_builtin_robots():
     """robots.names() lists the eight robots of the design, sorted."""
-    assert robots.names() == ["gen3", "iiwa7", "panda", "planar2", "planar3", "scara", "ur5e", "ur5e-rail"]
+    assert robots.names() == ["gen3", "iiwa14", "iiwa7", "panda", "planar2", "planar3", "scara", "ur5e", "ur5e-rail"]
     assert sorted(DOF) == robots.names()
 
 
@@ -89,6 +89,29 @@ def test_iiwa7_has_kukas_limits():
     deg = np.deg2rad([170, 120, 170, 120, 170, 120, 175])
     np.testing.assert_allclose(r.joint_limits, np.stack([-deg, deg], axis=1), rtol=0, atol=1e-11)
     np.testing.assert_allclose(r.velocity_limits, np.deg2rad([98, 98, 100, 130, 140, 180, 180]), rtol=0, atol=1e-4)
+
+
+def test_iiwa14_has_kukas_limits():
+    """iiwa14: the same joint ranges, and 85/85/100/75/130/135/135 deg/s (KUKA's data sheet of the R820)."""
+    r = robots.load("iiwa14")
+    deg = np.deg2rad([170, 120, 170, 120, 170, 120, 175])
+    np.testing.assert_allclose(r.joint_limits, np.stack([-deg, deg], axis=1), rtol=0, atol=1e-11)
+    np.testing.assert_allclose(r.velocity_limits, np.deg2rad([85, 85, 100, 75, 130, 135, 135]), rtol=0, atol=1e-4)
+
+
+@pytest.mark.parametrize("name,d1,d3,d5", [("iiwa7", 0.34, 0.40, 0.40), ("iiwa14", 0.36, 0.42, 0.40)])
+def test_the_iiwas_have_kukas_published_lengths(name, d1, d3, d5):
+    """The shoulder is d1 above the base, the elbow d3 past it, the wrist d5 past that, and the flange
+    0.126 m past the wrist: the R800's 0.34, 0.40, 0.40 m and the R820's 0.36, 0.42, 0.40 m."""
+    r = robots.load(name)
+    kin = r.kinematics()
+    d = kin.data
+    kin.fk(np.zeros(7))  # straight up: every length along z
+    anchors = [float(d.xanchor[j][2]) for j in r.joint_ids]
+    np.testing.assert_allclose(anchors[1], d1, rtol=0, atol=1e-12)  # joint 2 meets the shoulder
+    np.testing.assert_allclose(anchors[3] - anchors[1], d3, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(anchors[5] - anchors[3], d5, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(kin.fk(np.zeros(7))[0], (0, 0, d1 + d3 + d5 + 0.126), rtol=0, atol=1e-12)
 
 
 def test_ur5e_has_urs_limits():

@@ -325,7 +325,7 @@ def test_solver_groups_and_unknown_names():
     assert str(e.value).endswith("; did you mean 'dls'?")
     with pytest.raises(UnknownNameError) as e:
         config.resolve_robots(["pnda"])
-    assert str(e.value) == ("unknown robot 'pnda'; known: gen3, iiwa7, panda, planar2, planar3, scara, ur5e, "
+    assert str(e.value) == ("unknown robot 'pnda'; known: gen3, iiwa14, iiwa7, panda, planar2, planar3, scara, ur5e, "
                             "ur5e-rail; did you mean 'panda'?")
 
 

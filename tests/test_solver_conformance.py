@@ -137,23 +137,27 @@ def test_unreachable_target_is_never_a_success(name, robot):
 TARGETS_SEED = 12345
 FLOORS = {
     # (solver, robot): (N targets, floor on the success rate)
+    ('analytic+lm', 'iiwa14'): (200, 0.99),  # measured 200/200
     ('analytic+lm', 'iiwa7'): (200, 0.99),  # measured 200/200
     ('analytic+lm', 'panda'): (200, 0.96),  # measured 199/200
     ('analytic+lm', 'ur5e'): (200, 0.99),  # measured 200/200
     ('alt-jacobian', 'gen3'): (100, 0.89),  # measured 92/100
-    ('alt-jacobian', 'iiwa7'): (100, 0.86),  # measured 89/100
+    ('alt-jacobian', 'iiwa14'): (100, 0.86),  # measured 89/100
+    ('alt-jacobian', 'iiwa7'): (100, 0.85),  # measured 88/100
     ('alt-jacobian', 'panda'): (100, 0.72),  # measured 75/100
     ('alt-jacobian', 'planar2'): (200, 0.65),  # measured 138/200
     ('alt-jacobian', 'planar3'): (200, 0.88),  # measured 183/200
     ('alt-jacobian', 'scara'): (200, 0.91),  # measured 188/200
     ('alt-jacobian', 'ur5e'): (100, 0.60),  # measured 63/100
     ('alt-jacobian', 'ur5e-rail'): (100, 0.78),  # measured 81/100
-    ('analytic', 'iiwa7'): (200, 0.93),  # measured 193/200 (arm angle of home)
+    ('analytic', 'iiwa14'): (200, 0.93),  # measured 193/200 (arm angle of home)
+    ('analytic', 'iiwa7'): (200, 0.94),  # measured 194/200 (arm angle of home)
     ('analytic', 'panda'): (200, 0.30),  # measured 66/200 (q7 of home)
     ('analytic', 'planar2'): (200, 0.99),  # measured 200/200
     ('analytic', 'ur5e'): (200, 0.99),  # measured 200/200
     ('ccd', 'gen3'): (20, 0.50),  # measured 11/20
-    ('ccd', 'iiwa7'): (20, 0.35),  # measured 8/20
+    ('ccd', 'iiwa14'): (20, 0.35),  # measured 8/20
+    ('ccd', 'iiwa7'): (20, 0.30),  # measured 7/20
     ('ccd', 'panda'): (20, 0.35),  # measured 8/20
     ('ccd', 'planar2'): (200, 0.86),  # measured 179/200
     ('ccd', 'planar3'): (200, 0.74),  # measured 155/200
@@ -161,7 +165,8 @@ FLOORS = {
     ('ccd', 'ur5e'): (20, 0.54),  # measured 12/20
     ('ccd', 'ur5e-rail'): (20, 0.70),  # measured 15/20
     ('dls', 'gen3'): (200, 0.85),  # measured 176/200
-    ('dls', 'iiwa7'): (200, 0.88),  # measured 183/200
+    ('dls', 'iiwa14'): (200, 0.88),  # measured 183/200
+    ('dls', 'iiwa7'): (200, 0.88),  # measured 182/200
     ('dls', 'panda'): (200, 0.65),  # measured 138/200
     ('dls', 'planar2'): (200, 0.84),  # measured 174/200
     ('dls', 'planar3'): (200, 0.81),  # measured 169/200
@@ -169,6 +174,7 @@ FLOORS = {
     ('dls', 'ur5e'): (200, 0.77),  # measured 160/200
     ('dls', 'ur5e-rail'): (200, 0.73),  # measured 152/200
     ('dls-adaptive', 'gen3'): (200, 0.85),  # measured 176/200
+    ('dls-adaptive', 'iiwa14'): (200, 0.88),  # measured 182/200
     ('dls-adaptive', 'iiwa7'): (200, 0.88),  # measured 182/200
     ('dls-adaptive', 'panda'): (200, 0.67),  # measured 140/200
     ('dls-adaptive', 'planar2'): (200, 0.84),  # measured 174/200
@@ -180,7 +186,8 @@ FLOORS = {
     ('jacobian-inverse', 'scara'): (200, 0.83),  # measured 173/200
     ('jacobian-inverse', 'ur5e'): (200, 0.56),  # measured 120/200
     ('jacobian-transpose', 'gen3'): (50, 0.00),  # measured 0/50
-    ('jacobian-transpose', 'iiwa7'): (50, 0.00),  # measured 3/50
+    ('jacobian-transpose', 'iiwa14'): (50, 0.00),  # measured 3/50
+    ('jacobian-transpose', 'iiwa7'): (50, 0.05),  # measured 5/50
     ('jacobian-transpose', 'panda'): (50, 0.00),  # measured 1/50
     ('jacobian-transpose', 'planar2'): (200, 0.76),  # measured 158/200
     ('jacobian-transpose', 'planar3'): (200, 0.83),  # measured 172/200
@@ -188,7 +195,8 @@ FLOORS = {
     ('jacobian-transpose', 'ur5e'): (50, 0.00),  # measured 1/50
     ('jacobian-transpose', 'ur5e-rail'): (50, 0.15),  # measured 10/50
     ('lm', 'gen3'): (200, 0.96),  # measured 199/200
-    ('lm', 'iiwa7'): (200, 0.92),  # measured 191/200
+    ('lm', 'iiwa14'): (200, 0.92),  # measured 191/200
+    ('lm', 'iiwa7'): (200, 0.92),  # measured 190/200
     ('lm', 'panda'): (200, 0.78),  # measured 163/200
     ('lm', 'planar2'): (200, 0.99),  # measured 200/200
     ('lm', 'planar3'): (200, 0.85),  # measured 177/200
@@ -196,6 +204,7 @@ FLOORS = {
     ('lm', 'ur5e'): (200, 0.87),  # measured 181/200
     ('lm', 'ur5e-rail'): (200, 0.94),  # measured 194/200
     ('lm-fast', 'gen3'): (200, 0.99),  # measured 200/200
+    ('lm-fast', 'iiwa14'): (200, 0.99),  # measured 200/200
     ('lm-fast', 'iiwa7'): (200, 0.99),  # measured 200/200
     ('lm-fast', 'panda'): (200, 0.99),  # measured 200/200
     ('lm-fast', 'planar2'): (200, 0.99),  # measured 200/200
@@ -204,6 +213,7 @@ FLOORS = {
     ('lm-fast', 'ur5e'): (200, 0.99),  # measured 200/200
     ('lm-fast', 'ur5e-rail'): (200, 0.99),  # measured 200/200
     ('nullspace', 'gen3'): (100, 0.89),  # measured 92/100
+    ('nullspace', 'iiwa14'): (100, 0.88),  # measured 91/100
     ('nullspace', 'iiwa7'): (100, 0.88),  # measured 91/100
     ('nullspace', 'panda'): (100, 0.61),  # measured 64/100
     ('nullspace', 'planar2'): (200, 0.84),  # measured 174/200
@@ -212,6 +222,7 @@ FLOORS = {
     ('nullspace', 'ur5e'): (100, 0.59),  # measured 62/100
     ('nullspace', 'ur5e-rail'): (100, 0.48),  # measured 51/100
     ('pinv', 'gen3'): (100, 0.89),  # measured 92/100
+    ('pinv', 'iiwa14'): (100, 0.89),  # measured 92/100
     ('pinv', 'iiwa7'): (100, 0.89),  # measured 92/100
     ('pinv', 'panda'): (100, 0.70),  # measured 73/100
     ('pinv', 'planar2'): (200, 0.84),  # measured 174/200
@@ -220,7 +231,8 @@ FLOORS = {
     ('pinv', 'ur5e'): (100, 0.59),  # measured 62/100
     ('pinv', 'ur5e-rail'): (100, 0.70),  # measured 73/100
     ('qp', 'gen3'): (200, 0.94),  # measured 194/200
-    ('qp', 'iiwa7'): (200, 0.92),  # measured 191/200
+    ('qp', 'iiwa14'): (200, 0.92),  # measured 191/200
+    ('qp', 'iiwa7'): (200, 0.92),  # measured 190/200
     ('qp', 'panda'): (200, 0.78),  # measured 163/200
     ('qp', 'planar2'): (200, 0.89),  # measured 185/200
     ('qp', 'planar3'): (200, 0.85),  # measured 176/200
@@ -228,6 +240,7 @@ FLOORS = {
     ('qp', 'ur5e'): (200, 0.72),  # measured 150/200
     ('qp', 'ur5e-rail'): (200, 0.86),  # measured 178/200
     ('restarts', 'gen3'): (200, 0.99),  # measured 200/200
+    ('restarts', 'iiwa14'): (200, 0.99),  # measured 200/200
     ('restarts', 'iiwa7'): (200, 0.99),  # measured 200/200
     ('restarts', 'panda'): (200, 0.99),  # measured 200/200
     ('restarts', 'planar2'): (200, 0.99),  # measured 200/200
@@ -236,7 +249,8 @@ FLOORS = {
     ('restarts', 'ur5e'): (200, 0.99),  # measured 200/200
     ('restarts', 'ur5e-rail'): (200, 0.99),  # measured 200/200
     ('sdls', 'gen3'): (100, 0.92),  # measured 95/100
-    ('sdls', 'iiwa7'): (100, 0.88),  # measured 91/100
+    ('sdls', 'iiwa14'): (100, 0.88),  # measured 91/100
+    ('sdls', 'iiwa7'): (100, 0.90),  # measured 93/100
     ('sdls', 'panda'): (100, 0.71),  # measured 74/100
     ('sdls', 'planar2'): (200, 0.83),  # measured 173/200
     ('sdls', 'planar3'): (200, 0.89),  # measured 184/200

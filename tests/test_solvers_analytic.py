@@ -123,7 +123,7 @@ def test_analytic_applies_to_two_link_planar_arms_and_the_named_arms():
     assert s.supports(kin()) == (True, "")
     ok, why = s.supports(robots.load("planar3").kinematics())
     assert not ok
-    assert why == ("closed form only for 2-link planar arms (2 joints, x-y task) and for ur5e, panda, iiwa7; "
+    assert why == ("closed form only for 2-link planar arms (2 joints, x-y task) and for ur5e, panda, iiwa7, iiwa14; "
                    "planar3 has 3 joints and task rows (0, 1)")
 
 

@@ -54,6 +54,7 @@ CROSSINGS: dict[str, tuple[tuple[str, object, float, str], ...]] = {
     "ur5e": (("wrist", 4, 0.0, "cross"), ("elbow", 2, 0.0, "touch"), ("shoulder", None, 0.0, "cross")),
     "panda": (("wrist", 5, 0.0, "touch"), ("elbow", 3, -0.0698, "touch")),  # both at a joint limit
     "iiwa7": (("wrist", 5, 0.0, "cross"), ("elbow", 3, 0.0, "cross"), ("shoulder", 1, 0.0, "cross")),
+    "iiwa14": (("wrist", 5, 0.0, "cross"), ("elbow", 3, 0.0, "cross"), ("shoulder", 1, 0.0, "cross")),
     "gen3": (("wrist", 5, 0.0, "cross"), ("elbow", 3, 0.0, "cross"), ("shoulder", 1, 0.0, "cross")),
     "ur5e-rail": (("wrist", 5, 0.0, "cross"),),  # a rotation the rail's translation cannot give
     "planar2": (("stretched", 1, 0.0, "touch"),),

@@ -64,6 +64,7 @@ SINGULAR_POSTURES: dict[str, tuple[tuple[str, dict[int, float]], ...]] = {
     "ur5e": (("elbow-stretched", {2: 0.0}), ("wrist-aligned", {4: 0.0})),
     "panda": (("elbow-stretched", {3: -0.0698}), ("wrist-aligned", {5: 0.0})),
     "iiwa7": (("elbow-stretched", {3: 0.0}), ("wrist-aligned", {5: 0.0})),
+    "iiwa14": (("elbow-stretched", {3: 0.0}), ("wrist-aligned", {5: 0.0})),
 }
 
 

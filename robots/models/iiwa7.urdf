@@ -6,7 +6,7 @@
   <link name="base"/>
   <joint name="joint1" type="revolute">
     <parent link="base"/><child link="link1"/>
-    <origin xyz="0.0 0.0 0.1575" rpy="0.0 0.0 0.0"/>
+    <origin xyz="0.0 0.0 0.15" rpy="0.0 0.0 0.0"/>
     <axis xyz="0.0 0.0 1.0"/>
     <limit lower="-2.96705972839" upper="2.96705972839" effort="0.0" velocity="1.7104"/>
   </joint>
@@ -19,7 +19,7 @@
   </link>
   <joint name="joint2" type="revolute">
     <parent link="link1"/><child link="link2"/>
-    <origin xyz="0.0 0.0 0.2025" rpy="1.5707963267948963 0.0 3.141592653589793"/>
+    <origin xyz="0.0 0.0 0.19" rpy="1.5707963267948963 0.0 3.141592653589793"/>
     <axis xyz="0.0 0.0 1.0"/>
     <limit lower="-2.09439510239" upper="2.09439510239" effort="0.0" velocity="1.7104"/>
   </joint>
@@ -32,7 +32,7 @@
   </link>
   <joint name="joint3" type="revolute">
     <parent link="link2"/><child link="link3"/>
-    <origin xyz="0.0 0.2045 0.0" rpy="1.5707963267948963 0.0 3.141592653589793"/>
+    <origin xyz="0.0 0.21 0.0" rpy="1.5707963267948963 0.0 3.141592653589793"/>
     <axis xyz="0.0 0.0 1.0"/>
     <limit lower="-2.96705972839" upper="2.96705972839" effort="0.0" velocity="1.7453"/>
   </joint>
@@ -45,7 +45,7 @@
   </link>
   <joint name="joint4" type="revolute">
     <parent link="link3"/><child link="link4"/>
-    <origin xyz="0.0 0.0 0.2155" rpy="1.5707963267948963 0.0 0.0"/>
+    <origin xyz="0.0 0.0 0.19" rpy="1.5707963267948963 0.0 0.0"/>
     <axis xyz="0.0 0.0 1.0"/>
     <limit lower="-2.09439510239" upper="2.09439510239" effort="0.0" velocity="2.2689"/>
   </joint>
@@ -58,7 +58,7 @@
   </link>
   <joint name="joint5" type="revolute">
     <parent link="link4"/><child link="link5"/>
-    <origin xyz="0.0 0.1845 0.0" rpy="1.5707963267948968 1.2246467991473532e-16 3.141592653589793"/>
+    <origin xyz="0.0 0.21 0.0" rpy="1.5707963267948968 1.2246467991473532e-16 3.141592653589793"/>
     <axis xyz="0.0 0.0 1.0"/>
     <limit lower="-2.96705972839" upper="2.96705972839" effort="0.0" velocity="2.4435"/>
   </joint>
@@ -71,7 +71,7 @@
   </link>
   <joint name="joint6" type="revolute">
     <parent link="link5"/><child link="link6"/>
-    <origin xyz="0.0 0.0 0.2155" rpy="1.5707963267948963 0.0 0.0"/>
+    <origin xyz="0.0 0.0 0.19" rpy="1.5707963267948963 0.0 0.0"/>
     <axis xyz="0.0 0.0 1.0"/>
     <limit lower="-2.09439510239" upper="2.09439510239" effort="0.0" velocity="3.1416"/>
   </joint>

@@ -1,6 +1,10 @@
 <!-- ikbench iiwa7: KUKA LBR iiwa 7 R800, 7 revolute joints.
-     Kinematics: the joint frames of pybullet_data's kuka_iiwa/model.urdf (same origins, rpy written
-     as extrinsic XYZ Euler), its joint limits (KUKA's +-170/120/170/120/170/120/175 deg) and masses.
+     Kinematics: KUKA's published lengths of the R800, d1 = 0.34, d3 = 0.40, d5 = 0.40 m, and the
+     flange 0.126 m past the joint-6 axis (the lengths of KUKA's iiwa_stack iiwa7 description: link
+     frames at 0.15 + 0.19, 0.21 + 0.19, 0.21 + 0.19, 0.081 + 0.045 m), on the joint frames of
+     iiwa14.xml (pybullet_data's kuka_iiwa/model.urdf, the R820, whose lengths are 0.36, 0.42, 0.40).
+     Joint limits: KUKA's +-170/120/170/120/170/120/175 deg; velocity limits KUKA's
+     98/98/100/130/140/180/180 deg/s. Masses: pybullet_data's iiwa's, which only the dynamic sim uses.
      End effector: site "ee" at the media flange, 0.045 m past the frame of lbr_iiwa_link_7 along its z
      (0.126 m past the joint-6 axis, as KUKA's drawing gives it). -->
 <mujoco model="iiwa7">
@@ -20,28 +24,28 @@
     <numeric name="velocity_limits" data="1.7104 1.7104 1.7453 2.2689 2.4435 3.1416 3.1416"/>
   </custom>
   <worldbody>
-    <geom name="link0" fromto="0 0 0 0 0 0.1575" size="0.08" rgba="0.3 0.3 0.3 1"/>
-    <body name="link1" pos="0 0 0.1575">
+    <geom name="link0" fromto="0 0 0 0 0 0.15" size="0.08" rgba="0.3 0.3 0.3 1"/>
+    <body name="link1" pos="0 0 0.15">
       <inertial pos="0 -0.03 0.12" mass="4" diaginertia="0.1 0.09 0.02"/>
       <joint name="joint1" range="-2.96705972839 2.96705972839"/>
-      <geom fromto="0 0 0 0 0 0.2025"/>
-      <body name="link2" pos="0 0 0.2025" euler="1.5707963267948966 0 3.141592653589793">
+      <geom fromto="0 0 0 0 0 0.19"/>
+      <body name="link2" pos="0 0 0.19" euler="1.5707963267948966 0 3.141592653589793">
         <inertial pos="0.0003 0.059 0.042" mass="4" diaginertia="0.05 0.018 0.044"/>
         <joint name="joint2" range="-2.09439510239 2.09439510239"/>
-        <geom fromto="0 0 0 0 0.2045 0"/>
-        <body name="link3" pos="0 0.2045 0" euler="1.5707963267948966 0 3.141592653589793">
+        <geom fromto="0 0 0 0 0.21 0"/>
+        <body name="link3" pos="0 0.21 0" euler="1.5707963267948966 0 3.141592653589793">
           <inertial pos="0 0.03 0.13" mass="3" diaginertia="0.08 0.075 0.01"/>
           <joint name="joint3" range="-2.96705972839 2.96705972839"/>
-          <geom fromto="0 0 0 0 0 0.2155"/>
-          <body name="link4" pos="0 0 0.2155" euler="1.5707963267948966 0 0">
+          <geom fromto="0 0 0 0 0 0.19"/>
+          <body name="link4" pos="0 0 0.19" euler="1.5707963267948966 0 0">
             <inertial pos="0 0.067 0.034" mass="2.7" diaginertia="0.03 0.01 0.029"/>
             <joint name="joint4" range="-2.09439510239 2.09439510239"/>
-            <geom fromto="0 0 0 0 0.1845 0"/>
-            <body name="link5" pos="0 0.1845 0" euler="-1.5707963267948966 3.141592653589793 0" childclass="wrist">
+            <geom fromto="0 0 0 0 0.21 0"/>
+            <body name="link5" pos="0 0.21 0" euler="-1.5707963267948966 3.141592653589793 0" childclass="wrist">
               <inertial pos="0.0001 0.021 0.076" mass="1.7" diaginertia="0.02 0.018 0.005"/>
               <joint name="joint5" range="-2.96705972839 2.96705972839"/>
-              <geom fromto="0 0 0 0 0 0.2155"/>
-              <body name="link6" pos="0 0 0.2155" euler="1.5707963267948966 0 0">
+              <geom fromto="0 0 0 0 0 0.19"/>
+              <body name="link6" pos="0 0 0.19" euler="1.5707963267948966 0 0">
                 <inertial pos="0 0.0006 0.0004" mass="1.8" diaginertia="0.005 0.0036 0.0047"/>
                 <joint name="joint6" range="-2.09439510239 2.09439510239"/>
                 <geom fromto="0 0 0 0 0.081 0"/>
