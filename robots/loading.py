@@ -18,11 +18,14 @@ kept on the robot as ``robot.notes``; nothing is printed and no warning is issue
   either.
 - Joints off the chain from the world to the end effector (fingers, other branches of a tree) are
   locked: the joint is removed and its body fixed at the joint's value in the ``home`` keyframe, or 0
-  (the joint's reference) when that lies inside its range, else the range's nearer end. Actuators,
-  equality constraints (a URDF ``mimic`` becomes one) and keyframe entries of a locked joint go with it.
-  ``lock`` locks more joints the same way (names), or at given values (a mapping name -> value).
-- The end effector: ``ee_site`` names a site; in a URDF it may name a link, and a site is added at
-  that link's frame origin.
+  (the joint's reference) when that lies inside its range, else the range's nearer end. What refers
+  to a locked joint goes with it: the fixed tendons that couple it (a gripper's), the actuators on it
+  or on such a tendon, the equality constraints on either (a URDF ``mimic`` becomes one), the sensors
+  of any of them, and their keyframe entries. ``lock`` locks more joints the same way (names), or at
+  given values (a mapping name -> value).
+- The end effector: ``ee_site`` names a site; in an MJCF it may name a body (a site is added at the
+  body's frame) or a geom (a site at the geom's frame, on its body), in a URDF a link (a site at the
+  link's frame origin).
 """
 
 from __future__ import annotations
@@ -44,6 +47,29 @@ from .errors import ModelError, UnknownNameError
 NEGLIGIBLE_MASS = 1e-3  # [kg], given to a moving body without mass
 NEGLIGIBLE_INERTIA = 1e-6  # [kg m^2]
 MESH_FORMATS = (".stl", ".obj", ".msh")  # the mesh files MuJoCo reads
+GENERIC_STEMS = ("scene", "robot", "model")  # file names that say nothing: the model's own name is used
+
+
+def _model_name(path: Path) -> str:
+    """The name a model file gives itself (an MJCF's ``<mujoco model>``, a URDF's ``<robot name>``), made
+    fit for a label (spaces to "-", no ":" or "/"); "" when it has none or it cannot be read."""
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError, UnicodeDecodeError):
+        return ""
+    name = root.get("model" if root.tag == "mujoco" else "name" if root.tag == "robot" else "", "") or ""
+    name = "-".join(name.replace(":", " ").replace("/", " ").split())
+    return "" if name.lower() == "mujoco-model" else name  # MuJoCo's default name says nothing either
+
+
+def file_stem(path) -> str:
+    """What a model file is called in a run's labels: its stem, or, where the stem is generic (``scene``,
+    ``robot``, ``model``: Menagerie's scene.xml, robosuite's robot.xml), the model's own name, else the
+    name of its folder."""
+    p = Path(path)
+    if p.stem.lower() not in GENERIC_STEMS:
+        return p.stem
+    return _model_name(p) or p.parent.name or p.stem
 
 
 @dataclass
@@ -387,18 +413,11 @@ def _lock_off_chain(spec: mujoco.MjSpec, site_body, path: Path, notes: list[str]
         else:
             notes.append(f"joint {j.name!r} is off the chain to the end effector: locked at {_fmt(value)} ({why})")
     names = set(locked)
-    dropped_act = []
-    for i, a in enumerate(list(spec.actuators)):  # compiled in this order
-        if a.target in names:
-            dropped_act.append(i)
-            spec.delete(a)
-    for e in list(spec.equalities):
-        if e.name1 in names or e.name2 in names:
-            spec.delete(e)
-            notes.append(f"equality constraint on locked joint {e.name1 if e.name1 in names else e.name2!r} removed")
+    dropped_act, kept_act = _drop_dependents(spec, m0, names, notes)
     keep_q = [i for i in range(m0.nq) if i not in drop_q]
     keep_v = [i for i in range(m0.nv) if i not in drop_v]
     keep_u = [i for i in range(m0.nu) if i not in dropped_act]
+    keep_a = [int(m0.actuator_actadr[i]) + k for i in kept_act for k in range(int(m0.actuator_actnum[i]))]
     for k in spec.keys:
         if len(k.qpos) == m0.nq:
             k.qpos = np.asarray(k.qpos)[keep_q]
@@ -406,6 +425,8 @@ def _lock_off_chain(spec: mujoco.MjSpec, site_body, path: Path, notes: list[str]
             k.qvel = np.asarray(k.qvel)[keep_v]
         if len(k.ctrl) == m0.nu:
             k.ctrl = np.asarray(k.ctrl)[keep_u]
+        if m0.na and len(k.act) == m0.na:
+            k.act = np.asarray(k.act)[keep_a]
     vel = next((n for n in spec.numerics if n.name == "velocity_limits"), None)
     if vel is not None and len(vel.data) == m0.njnt:  # one value per joint: the locked ones' go
         gone = {mujoco.mj_name2id(m0, mujoco.mjtObj.mjOBJ_JOINT, name) for name in locked}
@@ -414,6 +435,89 @@ def _lock_off_chain(spec: mujoco.MjSpec, site_body, path: Path, notes: list[str]
     for j in off:
         spec.delete(j)
     return locked
+
+
+def _drop_dependents(spec: mujoco.MjSpec, m0: mujoco.MjModel, joints: set[str],
+                     notes: list[str]) -> tuple[list[int], list[int]]:
+    """Delete from ``spec`` what refers to the locked ``joints`` (m0: the model before locking, whose
+    element order is the spec's): fixed tendons through them, actuators on them or on those tendons,
+    equality constraints on either, and the sensors of all of these. Returns (the dropped actuators'
+    indices, the kept ones'), in compiled order."""
+    jids = {mujoco.mj_name2id(m0, mujoco.mjtObj.mjOBJ_JOINT, n) for n in joints}
+    tendons = list(spec.tendons)  # compiled in this order
+    gone_t: set[str] = set()
+    gone_t_ids: list[int] = []
+    for t in range(m0.ntendon):
+        adr, num = int(m0.tendon_adr[t]), int(m0.tendon_num[t])
+        through = [int(m0.wrap_objid[w]) for w in range(adr, adr + num)
+                   if int(m0.wrap_type[w]) == int(mujoco.mjtWrap.mjWRAP_JOINT)]
+        if any(j in jids for j in through):
+            gone_t_ids.append(t)
+            gone_t.add(tendons[t].name)
+    for t in gone_t_ids:
+        name = tendons[t].name or f"#{t}"
+        spec.delete(tendons[t])
+        notes.append(f"tendon {name!r} through a locked joint removed")
+    dropped, kept, gone_a = [], [], set()
+    for i, a in enumerate(list(spec.actuators)):  # compiled in this order
+        on_tendon = int(a.trntype) == int(mujoco.mjtTrn.mjTRN_TENDON)
+        if (a.target in joints and not on_tendon) or (on_tendon and a.target in gone_t):
+            dropped.append(i)
+            gone_a.add(a.name)
+            notes.append(f"actuator {a.name or f'#{i}'!r} on a locked {'tendon' if on_tendon else 'joint'} removed")
+            spec.delete(a)
+        else:
+            kept.append(i)
+    gone_t.discard("")
+    gone_a.discard("")
+    for e in list(spec.equalities):
+        refs = joints if int(e.type) == int(mujoco.mjtEq.mjEQ_JOINT) else \
+            gone_t if int(e.type) == int(mujoco.mjtEq.mjEQ_TENDON) else set()
+        hit = next((n for n in (e.name1, e.name2) if n and n in refs), None)
+        if hit is not None:
+            what = "joint" if refs is joints else "tendon"
+            spec.delete(e)
+            notes.append(f"equality constraint on locked {what} {hit!r} removed")
+    by_kind = {int(mujoco.mjtObj.mjOBJ_JOINT): joints, int(mujoco.mjtObj.mjOBJ_TENDON): gone_t,
+               int(mujoco.mjtObj.mjOBJ_ACTUATOR): gone_a}
+    for s in list(spec.sensors):
+        if s.objname and s.objname in by_kind.get(int(s.objtype), ()):
+            notes.append(f"sensor {s.name or s.objname!r} of a removed element removed")
+            spec.delete(s)
+    return dropped, kept
+
+
+def _ee_frame(spec: mujoco.MjSpec, ee_site: str, path: Path, urdf: bool, notes: list[str]):
+    """The body that carries the end effector, adding a site named ``ee_site`` where the name is a body
+    (at its frame) or, in an MJCF, a geom (at the geom's frame); UnknownNameError listing the names
+    that would do."""
+    site_names = [s.name for s in spec.sites if s.name]
+    if ee_site in site_names:
+        return spec.site(ee_site).parent
+    body = spec.body(ee_site) if ee_site else None
+    if body is not None and body.name == ee_site and body.name != "world":
+        body.add_site(name=ee_site, pos=[0.0, 0.0, 0.0])
+        if not urdf:
+            notes.append(f"end effector: body {ee_site!r}, at its frame (a site added there)")
+        return body
+    geom = None if urdf or not ee_site else spec.geom(ee_site)
+    if geom is not None and geom.name == ee_site:
+        probe = spec.copy()
+        try:
+            with _warnings_to([]):
+                m = probe.compile()
+        except Exception as e:
+            raise ModelError(f"cannot compile robot model {path}: {_one_line(e)}") from None
+        g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, ee_site)
+        geom.parent.add_site(name=ee_site, pos=m.geom_pos[g].tolist(), quat=m.geom_quat[g].tolist())
+        notes.append(f"end effector: geom {ee_site!r}, at its frame on body {geom.parent.name!r} (a site added there)")
+        return geom.parent
+    where = f"in {path}"
+    bodies = [b.name for b in spec.bodies if b.name and b.name != "world"]
+    if urdf:
+        raise UnknownNameError("ee_site", ee_site, site_names + bodies, where)
+    geoms = [g.name for g in spec.geoms if g.name]
+    raise UnknownNameError("ee_site", ee_site, sorted(set(site_names + bodies + geoms)), where)
 
 
 def compile_model(path: Path, ee_site: str, geometry: bool | None = None, package_path=None,
@@ -429,8 +533,8 @@ def compile_model(path: Path, ee_site: str, geometry: bool | None = None, packag
             mapping joint name -> value [rad or m].
 
     Raises:
-        UnknownNameError: no site (or, in a URDF, link) named ``ee_site``; a joint to lock that the
-            model does not have.
+        UnknownNameError: no site, body or geom (in a URDF, no link) named ``ee_site``; a joint to lock
+            that the model does not have.
         ModelError: the file is not UTF-8, MuJoCo cannot parse or compile it, a mesh is missing, or a
             joint off the chain cannot be locked.
     """
@@ -451,19 +555,7 @@ def compile_model(path: Path, ee_site: str, geometry: bool | None = None, packag
         _drop_geometry(spec, notes, "URDF" if urdf else "MJCF")
     elif urdf:
         _resolve_meshes(spec, path.parent, package_path, notes)
-    site_names = [s.name for s in spec.sites if s.name]
-    if ee_site in site_names:
-        site_body = spec.site(ee_site).parent
-    else:
-        body = spec.body(ee_site) if urdf else None
-        if body is None:
-            where = f"in {path}"
-            if urdf:
-                links = [b.name for b in spec.bodies if b.name and b.name != "world"]
-                raise UnknownNameError("ee_site", ee_site, site_names + links, where)
-            raise UnknownNameError("ee_site", ee_site, site_names, where)
-        body.add_site(name=ee_site, pos=[0.0, 0.0, 0.0])
-        site_body = body
+    site_body = _ee_frame(spec, ee_site, path, urdf, notes)
     _fix_inertia(spec, notes)
     locked = _lock_off_chain(spec, site_body, path, notes, _lock_requests(spec, lock, path))
     try:

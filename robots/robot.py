@@ -13,7 +13,7 @@ import numpy as np
 from .chain import Chain
 from .errors import InputError, ModelError, UnknownNameError
 from .kinematics import Kinematics
-from .loading import compile_model
+from .loading import compile_model, file_stem
 
 MODELS = Path(__file__).resolve().parent / "models"
 
@@ -462,4 +462,4 @@ def load(name_or_path: str | os.PathLike, ee_site: str = "ee", task_rows=None, *
         raise ModelError(f"robot model path is a directory, not a file: {text}")
     if not path.is_file():
         raise ModelError(f"robot model file not found: {text}")
-    return Robot(path.stem, path, ee_site, task_rows, f"user model {path.name}", **opts)
+    return Robot(file_stem(path), path, ee_site, task_rows, f"user model {path.name}", **opts)

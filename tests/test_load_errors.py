@@ -14,7 +14,7 @@ import pytest
 import robots
 from robots import IKBenchError, InputError, ModelError, UnknownNameError
 
-KNOWN = "gen3, iiwa7, panda, planar2, planar3, scara, ur5e, ur5e-rail"
+KNOWN = "gen3, iiwa14, iiwa7, panda, planar2, planar3, scara, ur5e, ur5e-rail"
 
 
 def body(inner: str, *, before: str = "", after: str = "", attrs: str = 'name="b"') -> str:
@@ -170,18 +170,18 @@ def test_unsupported_joints_and_jointless_models_are_refused(tmp_path):
 # --- the end-effector site ----------------------------------------------------------------------
 
 def test_missing_ee_site_on_a_builtin_robot_lists_its_sites():
-    """ee_site='flange' on panda raises UnknownNameError listing the sites there are."""
+    """ee_site='flange' on panda raises UnknownNameError listing the sites, bodies and named geoms there are."""
     path = robots.robot.MODELS / "panda.xml"
-    assert load_error(UnknownNameError, "panda", ee_site="flange") == f"unknown ee_site 'flange' in {path}; known: ee"
+    assert load_error(UnknownNameError, "panda", ee_site="flange") == f"unknown ee_site 'flange' in {path}; known: ee, link0, link1, link2, link3, link4, link5, link6, link7"
 
 
 def test_missing_ee_site_in_a_user_file_lists_its_sites_and_the_closest(tmp_path):
-    """A misspelt ee_site lists every named site of the file and suggests the closest one."""
+    """A misspelt ee_site lists every named site, body and geom of the file and suggests the closest one."""
     p = write(tmp_path, "arm.xml", body('      <joint name="j"/>\n      <geom size="0.1"/>\n'
                                         '      <site name="tool"/>\n      <site name="camera"/>\n      <site/>\n'))
     assert load_error(UnknownNameError, str(p), ee_site="tol") == (
-        f"unknown ee_site 'tol' in {p}; known: camera, tool; did you mean 'tool'?")
-    assert load_error(UnknownNameError, str(p)) == f"unknown ee_site 'ee' in {p}; known: camera, tool"
+        f"unknown ee_site 'tol' in {p}; known: b, camera, tool; did you mean 'tool'?")
+    assert load_error(UnknownNameError, str(p)) == f"unknown ee_site 'ee' in {p}; known: b, camera, tool"
     assert robots.load(str(p), ee_site="tool").ee_site == "tool"
 
 
@@ -276,5 +276,5 @@ def test_load_of_a_non_string_names_the_type_and_the_valid_names():
         with pytest.raises(robots.InputError) as err:
             robots.load(bad)
         assert str(err.value) == (f"robot must be a name or a path, got {bad!r} (a {kind}); "
-                                  "known names: gen3, iiwa7, panda, planar2, planar3, scara, ur5e, ur5e-rail")
+                                  "known names: gen3, iiwa14, iiwa7, panda, planar2, planar3, scara, ur5e, ur5e-rail")
 

@@ -111,7 +111,7 @@ def test_robot_labels_are_unique_and_stable(tmp_path):
 
 def test_a_robot_path_that_does_not_load_is_one_line_and_writes_nothing(tmp_path, capsys):
     arm = my_arm(tmp_path)
-    for spec, msg in ((f"{arm}:nope", f"unknown ee_site 'nope' in {arm}; known: tip"),
+    for spec, msg in ((f"{arm}:nope", f"unknown ee_site 'nope' in {arm}; known: base, link1, link2, tip"),
                       (str(tmp_path / "gone.urdf:tool0"), f"robot model file not found: {tmp_path / 'gone.urdf'}")):
         code, _, err = ikbench("run", "--robots", spec, "--solvers", "dls", "--out", tmp_path / "o", capsys=capsys)
         assert (code, err) == (2, f"ikbench: error: {msg}\n")

@@ -31,6 +31,7 @@ from pathlib import Path
 import robots
 import solvers
 from robots.errors import InputError, UnknownNameError, unknown_message
+from robots.loading import file_stem
 
 MODEL_SUFFIXES = (".xml", ".urdf", ".mjcf")
 ROBOT_KEYS = ("label", "name", "path", "ee", "home", "lock", "package_path", "geometry")
@@ -149,17 +150,19 @@ def parse_robot(text: str, *, ee: str | None = None, package_path=(), **extra) -
     pkg = tuple(str(Path(d).expanduser().resolve()) for d in package_path)
     if pkg and p.suffix.lower() == ".urdf" and extra.get("geometry") is None:
         extra["geometry"] = True  # meshes to find: the geometry is wanted
-    return RobotRef(p.stem + (f":{ee}" if ee else ""), path=str(p.resolve()), ee=ee, package_path=pkg, **extra)
+    return RobotRef(file_stem(p) + (f":{ee}" if ee else ""), path=str(p.resolve()), ee=ee, package_path=pkg,
+                    **extra)
 
 
 def _file_label(ref: RobotRef, depth: int) -> str:
     p = Path(ref.path)
     parts = p.parent.parts[len(p.parent.parts) - depth:] if depth else ()
-    return "/".join((*parts, p.stem)) + (f":{ref.ee}" if ref.ee else "")
+    return "/".join((*parts, file_stem(p))) + (f":{ref.ee}" if ref.ee else "")
 
 
 def unique_labels(refs, fixed=()) -> list[RobotRef]:
-    """The refs, each once, labelled uniquely and stably: a file's label is its stem (with ``:ee``),
+    """The refs, each once, labelled uniquely and stably: a file's label is its stem (:func:`file_stem`: the
+    model's own name for a generic ``scene.xml``, ``robot.xml``, ``model.urdf``; with ``:ee``),
     prefixed with as many of its folders as it takes to differ from every other robot's label and
     from every built-in robot's name (so ``franka_panda/panda.urdf`` is ``franka_panda/panda``).
     Labels in ``fixed`` (indices of refs whose label was given) are kept as they are.
