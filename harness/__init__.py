@@ -4,7 +4,11 @@ Rooms: ``task`` (suites, the reach env, the FK re-check), ``run`` (config, plan,
 journal, executors), ``rundir`` (the run directory: schema, run.json, reader, statistics),
 ``reports`` (text, plots, animation, HTML), ``ci`` (compare, gate), ``cli`` (``ikbench``).
 
-Importing ``harness`` registers the Gymnasium environment ``ikbench/Reach-v0``.
+Importing ``harness`` registers the Gymnasium environment ``ikbench/Reach-v0``. In a fresh
+interpreter, ``gymnasium.make("harness:ikbench/Reach-v0")`` imports it first (Gymnasium's
+``module:env-id`` form; Gymnasium 1.x reads no plugin entry points), and after that, or after
+``import harness``, ``gymnasium.make("ikbench/Reach-v0")`` works too. docs/env.md describes the action,
+the observation, the reward and termination.
 """
 
 import os

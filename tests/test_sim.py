@@ -190,8 +190,9 @@ def test_a_killed_sim_run_resumes_to_the_same_episodes(tmp_path):
     from harness import rundir
     from harness.run import journal
 
+    # --no-realtime: in real time an episode depends on the measured compute times, like the time columns
     args = ["run", "--robots", "ur5e", "--solvers", "dls,lm", "--suites", "sim-path,sim-singular", "--sim-n", "24",
-            "--workers", "2", "--no-progress"]
+            "--workers", "2", "--no-progress", "--no-realtime"]
     ref = tmp_path / "ref"
     assert _cli(*args, "--out", str(ref)).returncode == 0
     out = tmp_path / "killed"

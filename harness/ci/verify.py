@@ -14,8 +14,11 @@ path:
   the largest over the frames.
 - **sim-reach**: the episode's final measured q against its target: the final error, and a success
   only within the tolerances.
-- **sim-path, sim-singular**: the tracking verdict from frames.csv's per-period errors (every period
-  inside the tracking band) where frames.csv holds the episode; the final q alone cannot re-check it.
+- **sim-path, sim-singular, sim-servo**: the tracking verdict from frames.csv's per-period errors (every
+  period inside the tracking band) where frames.csv holds the episode; the final q alone cannot re-check
+  it. The largest error of the commands (``track_err_cmd_max``) and the deadline misses are checked
+  against the same periods.
+- every sim episode: status ``unstable`` (the simulation blew up) is never a success.
 
 Where pinocchio is installed and the robot has a URDF (:func:`robots.urdf.urdf_path`), each answer's
 pose error is computed a second time with pinocchio's FK on that URDF, an implementation independent
@@ -116,7 +119,8 @@ class _Robot:
 
 
 def _frames_tracking(d: RunDir) -> dict:
-    """(robot, solver, suite, trial) -> (largest pos_err, largest rot_err) over its periods in frames.csv."""
+    """(robot, solver, suite, trial) -> (largest pos_err, largest rot_err, largest cmd_pos_err (None where
+    frames.csv has none), deadline misses) over its periods in frames.csv."""
     out: dict = {}
     if not d.has(FRAMES):
         return out
@@ -126,8 +130,11 @@ def _frames_tracking(d: RunDir) -> dict:
                 continue
             k = (r["robot"], r["solver"], r["suite"], int(r["trial"]))
             p, q = float(r["pos_err"]), float(r["rot_err"])
-            a = out.get(k, (0.0, 0.0))
-            out[k] = (max(a[0], p), max(a[1], q))
+            c = float(r["cmd_pos_err"]) if r.get("cmd_pos_err") else None
+            miss = int(r.get("deadline_miss") or 0)
+            a = out.get(k, (0.0, 0.0, None, 0))
+            out[k] = (max(a[0], p), max(a[1], q), c if a[2] is None else (a[2] if c is None else max(a[2], c)),
+                      a[3] + miss)
     return out
 
 
@@ -193,15 +200,23 @@ def _check_row(row: dict, arm: _Robot, tol_pos: float, tol_rot: float, budget_s,
     if target is None:
         raise ValueError("target is empty")
     poses = target.reshape(-1, 12)
+    unstable = []
+    if suites.is_sim(suite) and row["status"] == "unstable" and success:
+        unstable.append("success=1 but the simulation became unstable (status unstable)")
     if suites.is_sim(suite) and suites.is_timed_path(suite):
         key = (row["robot"], row["solver"], suite, int(row["trial"]))
         if key not in tracking:
             out.count(f"{suite}: its periods are not in frames.csv", out.not_checked)
-            return []
+            return unstable
         out.count(f"{suite} (tracking errors of frames.csv)", out.checked)
-        p, r = tracking[key]
+        p, r, cmd, misses = tracking[key]
         tracked = p <= TRACK_BAND[0] and r <= TRACK_BAND[1]
-        probs = []
+        probs = unstable
+        if cmd is not None and row.get("track_err_cmd_max", "") != "" and not _close(row["track_err_cmd_max"], cmd):
+            probs.append(f"track_err_cmd_max={row['track_err_cmd_max']} but the largest command error of frames.csv "
+                         f"is {cmd!r}")
+        if row.get("deadline_misses", "") != "" and int(row["deadline_misses"]) != misses:
+            probs.append(f"deadline_misses={row['deadline_misses']} but frames.csv has {misses} missed periods")
         if success and not tracked:
             probs.append(f"success=1 but a period's tracking error ({p:.3g} m, {r:.3g} rad) is outside the band "
                          f"{TRACK_BAND[0]:g} m / {TRACK_BAND[1]:g} rad")
@@ -221,12 +236,13 @@ def _check_row(row: dict, arm: _Robot, tol_pos: float, tol_rot: float, budget_s,
         poses, answers = poses[-1:], answers[-1:]
     elif len(answers) != len(poses):
         raise ValueError(f"{len(answers)} answers for {len(poses)} targets")
+    probs_sim = unstable if suites.is_sim(suite) else []
     out.count(suite if suite in ("trajectory",) or suites.is_sim(suite) else "point suites", out.checked)
     from robots.spatial import Pose
 
     pos = rot = viol = 0.0
     every_pose = every = True
-    probs = []
+    probs = probs_sim
     for pose, q in zip(poses, answers):
         target = Pose(pose[:3], pose[3:].reshape(3, 3))
         chk = arm.checker.check(target, q, manipulability=False)

@@ -90,6 +90,7 @@ OPTIONS = {
     "executor": ("executor", _choice(config.EXECUTORS)), "scheduler": ("scheduler", _text),
     "package_path": ("package_path", _names),
     "sim": ("sim", _choice(config.SIM_MODES)), "sim_n": ("sim_n", _typed(pos_int)),
+    "control_hz": ("control_hz", _typed(pos_float)), "realtime": ("realtime", _bool),
 }
 TABLES = ("robot", "solver")
 

@@ -26,7 +26,7 @@ from .args import bounded_float, bounded_int, names, nonneg_int, pos_float, pos_
 
 TOL_TEXT = {"default": "1e-4 m, 1e-3 rad", "strict": "1e-5 m, 1e-4 rad", "loose": "5e-3 m, 0.05 rad"}
 RUN_RESULT_OPTIONS = ("robots", "solvers", "suites", "n", "seed", "start", "tol_pos", "tol_rot", "strict", "tol",
-                      "protocol", "searches", "budget_ms", "quick", "sim", "sim_n",
+                      "protocol", "searches", "budget_ms", "quick", "sim", "sim_n", "control_hz", "realtime",
                       "timeout", "max_iters", "batch", "out", "config", "package_path")
 TOL_OPTIONS = ("tol", "strict", "tol_pos", "tol_rot")
 
@@ -54,6 +54,13 @@ def add_subcommand(sub) -> None:
     p.add_argument("--sim", choices=config.SIM_MODES,
                    help="how the sim suites move the arm: dynamic (default; MuJoCo with gravity, position actuators "
                         "tracking the command) or kinematic (q += the command)")
+    p.add_argument("--control-hz", type=bounded_float(config.MAX_CONTROL_HZ, " Hz"), metavar="HZ",
+                   help=f"control rate of the sim suites [Hz] (default {config.DEFAULT_CONTROL_HZ:g}; sim-servo runs at "
+                        f"{suites.SERVO_HZ:g})")
+    p.add_argument("--realtime", action=argparse.BooleanOptionalAction, default=None,
+                   help="sim suites: apply each command after the solver's measured compute time, and keep the previous "
+                        "command when a solve takes the whole period (a missed deadline) (default: on; --no-realtime "
+                        "acts at once, as if solving took no time: deterministic episodes)")
     p.add_argument("--sim-n", type=pos_int, metavar="N",
                    help=f"episodes per robot x solver x sim suite (default: --n if given, else {config.DEFAULT_SIM_N}; "
                         f"{config.QUICK_SIM_N} with --quick)")
@@ -154,7 +161,8 @@ def merge_file(args):
         if args.sim_n is None:
             opts.pop("sim_n", None)
     for dest, value in opts.items():
-        if getattr(args, dest, None) in (None, False):
+        given = getattr(args, dest, None)
+        if given is None or (given is False and dest != "realtime"):  # --no-realtime is a choice, not unset
             setattr(args, dest, value)
     protocol = args.protocol or config.DEFAULT_PROTOCOL
     if protocol != "searches" and "searches" in opts and args.searches == opts["searches"]:
@@ -223,7 +231,9 @@ def run_config(args):
         timeout=args.timeout if args.timeout is not None else config.DEFAULT_TIMEOUT,
         workers=args.workers or (os.cpu_count() or 1), batch=bool(args.batch), executor=args.executor or "local",
         scheduler=args.scheduler, sim=args.sim or config.DEFAULT_SIM,
-        sim_n=sim_n if any(suites.is_sim(x) for x in suites_) else None)
+        sim_n=sim_n if any(suites.is_sim(x) for x in suites_) else None,
+        control_hz=args.control_hz if args.control_hz is not None else config.DEFAULT_CONTROL_HZ,
+        realtime=args.realtime if args.realtime is not None else config.DEFAULT_REALTIME)
     out = Path(args.out) if args.out else _default_out()
     return cfg, out
 
@@ -296,6 +306,31 @@ def resume_advice(out: Path) -> str:
     return f"no run was recorded in {out} (no run.json); once fixed, start the run again"
 
 
+def unstable_warnings(out: Path) -> list[str]:
+    """One line per robot whose simulation became unstable in some episode of the run in ``out``: how many,
+    with which solvers, and the first reason."""
+    import csv
+
+    from ..rundir.schema import TRIALS
+
+    per: dict[str, list] = {}
+    try:
+        with open(out / TRIALS, newline="") as f:
+            for r in csv.DictReader(f):
+                if not suites.is_sim(r["suite"]):
+                    continue
+                c = per.setdefault(r["robot"], [0, 0, set(), ""])
+                c[1] += 1
+                if r["status"] == "unstable":
+                    c[0] += 1
+                    c[2].add(r["solver"])
+                    c[3] = c[3] or r["error"]
+    except (OSError, KeyError, csv.Error):
+        return []
+    return [f"warning: robot {robot}: {k} of {n} sim episodes unstable ({', '.join(sorted(who))}; status unstable "
+            f"in trials.csv): {why}" for robot, (k, n, who, why) in sorted(per.items()) if k]
+
+
 def cmd_run(args) -> int:
     if args.resume is not None:
         cfg, out = resume_config(args)
@@ -304,7 +339,8 @@ def cmd_run(args) -> int:
         check_out(out)
     t0 = time.monotonic()
     try:
-        res = run(cfg, out, resume=args.resume is not None, progress=not args.no_progress)
+        res = run(cfg, out, resume=args.resume is not None, progress=not args.no_progress,
+                  say=lambda line: print(line, file=sys.stderr))
     except KeyboardInterrupt:
         if resumable(out):
             print(f"ikbench: interrupted; continue with: ikbench run --resume {out}", file=sys.stderr)
@@ -320,6 +356,8 @@ def cmd_run(args) -> int:
         print(f"note: skipped {s['solver']} on {s['robot']}: {s['reason']}", file=sys.stderr)
     if res.already_complete:
         print(f"run {out} is already complete; nothing to do", file=sys.stderr)
+    for line in unstable_warnings(out):
+        print(line, file=sys.stderr)
     print(table.report(out))
     print(f"wrote {out} ({res.trials} trials in {time.monotonic() - t0:.1f} s)", file=sys.stderr)
     return 0

@@ -30,8 +30,6 @@ from ..run.specs import RobotRef, SolverSpec, file_change  # noqa: E402
 from ..task import suites  # noqa: E402
 from ..task.check import Checker  # noqa: E402
 from ..task.gl import headless_gl  # noqa: E402
-from ..task.paths import FLIP_THRESHOLD  # noqa: E402
-from ..task.physics import CONTROL_DT  # noqa: E402
 
 WIDTH, HEIGHT = 400, 300  # [px] of each GIF frame
 FRAME_MS = 80  # [ms] per frame in the GIF
@@ -362,18 +360,20 @@ def flip_gif(run) -> bytes:
     tol_pos = float(meta.arg("tol_pos", DEFAULT_TOL[0]))
     tol_rot = float(meta.arg("tol_rot", DEFAULT_TOL[1]))
     env = ReachEnv(robot, suite, mode=str(meta.arg("sim", "dynamic")), tol_pos=tol_pos, tol_rot=tol_rot,
-                   max_steps=None)
+                   max_steps=None, control_hz=suites.control_hz(suite, float(meta.arg("control_hz", 20.0))))
     servo = Servo(solver, env.kin, tol_pos, tol_rot, int(meta.arg("max_iters", DEFAULT_MAX_ITERS)), seed=trial.seed)
     ep = run_episode(env, solver, options={"trial": trial}, servo=servo, detail=True)
     qs = np.asarray(ep.qs, float)
     idx = np.unique(np.linspace(0, len(qs) - 1, min(len(qs), MAX_FRAMES)).round().astype(int))
-    targets = [trial.targets[min(i, len(trial.targets) - 1)] for i in idx]
+    timed = suites.is_timed_path(suite) and len(trial.targets) > 1
+    targets = [env.task.reference(int(i)) if timed else trial.targets[min(i, len(trial.targets) - 1)] for i in idx]
+    flip = ep.flip_periods()
     labels = []
     for i in idx:
         k = max(0, i - 1)
         demand = ep.qd_demand[k] if ep.qd_demand else 0.0
         err = ep.track_pos[k] if ep.track_pos else 0.0
-        labels.append(f"{robot_name} | {solver_name} | {suite} episode {index} ({trial.kind}) | t {i * CONTROL_DT:.2f} s\n"
-                      f"speed asked {demand:.3g} x limit, tracking error {err:.1e} m, flips so far "
-                      f"{sum(j > FLIP_THRESHOLD for j in ep.jump[:i])}")
+        flips = sum(1 for j in range(min(i, len(flip))) if flip[j] and (j == 0 or not flip[j - 1]))
+        labels.append(f"{robot_name} | {solver_name} | {suite} episode {index} ({trial.kind}) | t {i * env.dt:.2f} s\n"
+                      f"speed asked {demand:.3g} x limit, tracking error {err:.1e} m, flips so far {flips}")
     return gif_bytes(render_frames(robot, qs[idx], targets, labels))

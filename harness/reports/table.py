@@ -19,16 +19,21 @@ SIM_REPORT_COLUMNS = (  # the sim suites' table: what an episode measured
     ("robot", "robot", "str"), ("solver", "solver", "str"), ("family", "family", "str"), ("suite", "suite", "str"),
     ("n", "n", "int"), ("success %", "success_rate", "pct"), ("95% CI", None, "ci"), ("steps", "steps_median", "int"),
     ("track err m", "track_err_max_median", "g"), ("p95", "track_err_max_p95", "g"),
+    ("cmd err m", "track_err_cmd_max_median", "g"),
     ("demand/vmax", "qd_demand_peak_median", "g"), ("p95", "qd_demand_peak_p95", "g"),
     ("moved/vmax", "qd_peak_median", "g"), ("vel hits", "vel_limit_hits_median", "g"),
     ("flips", "flips_median", "g"), ("p95", "flips_p95", "g"), ("jerk", "jerk_rms_median", "g"),
     ("step us", "step_time_p50_s_median", "us"), ("p99 us", "step_time_p99_s_median", "us"),
+    ("misses", "deadline_misses_median", "g"), ("unstable", "unstable", "int"),
 )
-SIM_LEGEND = ("sim suites: track err = the largest tracking error of an episode (median, p95 over episodes); "
-              "demand/vmax = the largest joint speed the solver asked for, moved/vmax = the largest the arm moved "
-              "at, as fractions of the joint's velocity limit; vel hits = control periods whose command was "
-              "scaled into the limits; flips = periods where some joint was asked to move more than 0.5 rad; "
-              "jerk = RMS rad/s^3; step = compute per control period (median, p99 within an episode)")
+SIM_LEGEND = ("sim suites: track err = the largest tracking error of an episode, of the arm as it moved (median, "
+              "p95 over episodes), cmd err = of the commands sent (a kinematic replay; in dynamic mode the "
+              "difference is the actuators'); demand/vmax = the largest joint speed the solver asked for, "
+              "moved/vmax = the largest the arm moved at, as fractions of the joint's velocity limit; vel hits = "
+              "control periods whose command was scaled into the limits; flips = events of a joint moving faster "
+              "than 0.9 of its limit or a branch change; jerk = RMS rad/s^3; step = compute per control period "
+              "(median, p99 within an episode); misses = periods whose solve took the whole period (median); "
+              "unstable = episodes whose simulation became unstable")
 
 
 def _cell(v, kind):
@@ -86,7 +91,8 @@ def report(run_dir) -> str:
             f"failures)")
     notes = [f"skipped {s.get('solver')} on {s.get('robot')}: {s.get('reason')}" for s in meta.skipped]
     if meta.arg("sim_n") is not None:
-        head += f"; sim suites: {meta.arg('sim_n')} episodes, {meta.arg('sim', '?')} mode"
+        head += (f"; sim suites: {meta.arg('sim_n')} episodes, {meta.arg('sim', '?')} mode, "
+                 f"{meta.arg('control_hz', 20):g} Hz, {'real time' if meta.arg('realtime', False) else 'no latency'}")
     d.check_summary()  # every value a number, every row whole: RunError in one line if not
     rows = d.summary_dicts()
     point = [r for r in rows if not suites.is_sim(r["suite"])]

@@ -26,6 +26,9 @@ DEFAULT_SIM_N = 8
 QUICK_SIM_N = 4
 SIM_MODES = ("kinematic", "dynamic")
 DEFAULT_SIM = "dynamic"
+DEFAULT_CONTROL_HZ = 20.0  # [Hz] the sim suites' control rate (sim-servo has its own)
+MAX_CONTROL_HZ = 10_000.0  # [Hz] a period of 0.1 ms: beyond any arm controller
+DEFAULT_REALTIME = True  # the sim suites apply each command after the solver's measured compute time
 DEFAULT_TIMEOUT = 30.0  # [s] per solve: generous, a loaded machine must not turn slow solves into timeouts
 DEFAULT_MAX_ITERS = 200
 HISTORY_TRIALS = 10  # histories are kept for trials 0..HISTORY_TRIALS-1 of each combination
@@ -83,6 +86,10 @@ class RunConfig:
         budget_ms: wall-clock budget per target under the "time" protocol [ms].
         sim: the simulation mode of the sim suites, "kinematic" or "dynamic".
         sim_n: episodes per robot x solver x sim suite (None: ``n``).
+        control_hz: the sim suites' control rate [Hz] (``sim-servo`` has its own, 500 Hz).
+        realtime: the sim suites apply each command after the solver's measured compute time, and drop
+            one that takes the whole period (a missed deadline); the episodes then depend on the
+            machine's speed and load, like the time columns.
     """
 
     robots: tuple[RobotRef, ...]
@@ -106,6 +113,8 @@ class RunConfig:
     budget_ms: float = DEFAULT_BUDGET_MS
     sim: str = DEFAULT_SIM
     sim_n: int | None = None
+    control_hz: float = DEFAULT_CONTROL_HZ
+    realtime: bool = DEFAULT_REALTIME
 
     def n_for(self, suite: str) -> int:
         """Trials per combination of ``suite``: ``sim_n`` for a sim suite when given, else ``n``."""
@@ -129,6 +138,13 @@ class RunConfig:
             raise UnknownNameError("sim mode", self.sim, SIM_MODES)
         if self.sim_n is not None:
             positive_int("sim_n", self.sim_n)
+        if isinstance(self.control_hz, bool) or not isinstance(self.control_hz, (int, float)):
+            raise InputError(f"control_hz must be a positive number [Hz], got {self.control_hz!r}")
+        positive_float("control_hz", self.control_hz)
+        if self.control_hz > MAX_CONTROL_HZ:
+            raise InputError(f"control_hz must be at most {MAX_CONTROL_HZ:g} Hz, got {self.control_hz!r}")
+        if not isinstance(self.realtime, bool):
+            raise InputError(f"realtime must be true or false, got {self.realtime!r}")
         for key in ("tol_pos", "tol_rot", "timeout", "budget_ms"):
             v = getattr(self, key)
             if not isinstance(v, (int, float)):  # a string is no tolerance here
@@ -190,6 +206,7 @@ class RunConfig:
     @classmethod
     def from_dict(cls, d: dict) -> "RunConfig":
         kw = {k: d[k] for k in cls.__dataclass_fields__ if k in d}
+        kw.setdefault("realtime", False)  # a run recorded before the real-time loop ran without it
         for key in ("robots", "solvers", "suites"):
             kw[key] = tuple(kw[key])
         return cls(**kw)
@@ -245,7 +262,18 @@ def resolve_robots(spec: list[str], package_path=(), *, check: bool = True) -> t
     order, labelled uniquely; with ``check``, each model file is loaded once, so that a wrong site or
     a broken file is reported now. UnknownNameError for a name that is neither."""
     spec = [x for token in spec for x in (robots.names() if token == "all" else [token])]
-    refs = unique_labels([parse_robot(r, package_path=package_path) for r in spec])
+    refs, fixed = [], set()
+    for token in spec:
+        if token == "zoo":  # the published arms of the installed description packages, labelled by the zoo
+            from robots import zoo
+
+            for arm in zoo.found():
+                fixed.add(len(refs))
+                refs.append(RobotRef(arm.label, path=str(arm.path), ee=arm.ee, lock=arm.lock_list(), home=arm.home,
+                                     geometry=arm.geometry))
+        else:
+            refs.append(parse_robot(token, package_path=package_path))
+    refs = unique_labels(refs, fixed=fixed)
     if check:
         for r in refs:
             if r.path is not None:

@@ -24,12 +24,14 @@ MERGE_FAN_IN = 16  # sorted runs merged at once
 NTRIAL = len(TRIAL_COLUMNS)
 JOURNAL_TRIAL_CELLS = NTRIAL + 2  # a journal trial line: the trials.csv row, then its history and frame row counts
 ROW_STATUSES = ("converged", "max_iters", "singular", "unreachable", "error", "timeout", "over_budget",
-                "max_steps", "tracked", "off_band")  # over_budget: the time protocol; the last three: sim episodes
-_INT_CELLS = ("iterations", "branch", "solutions", "wrong", "missing", "steps", "vel_limit_hits", "flips")
+                "max_steps", "tracked", "off_band", "unstable")  # over_budget: the time protocol; the last four: sim episodes
+_INT_CELLS = ("iterations", "branch", "solutions", "wrong", "missing", "steps", "vel_limit_hits", "flips",
+              "deadline_misses")
 _VECTOR_CELLS = ANSWER_COLUMNS
 _FLOAT_CELLS = ("pos_err", "rot_err", "time_s", "time_per_iter_s", "time_norm", "max_dq_norm",
                 "min_manipulability", "limit_violation", "seed_gap", "sim_time_s", "track_err_max", "track_err_rms",
-                "qd_demand_peak", "qd_peak", "jerk_rms", "step_time_p50_s", "step_time_p99_s")
+                "qd_demand_peak", "qd_peak", "jerk_rms", "step_time_p50_s", "step_time_p99_s",
+                "track_err_cmd_max", "track_err_cmd_rms")
 
 
 class Done:

@@ -96,23 +96,49 @@ def protocol_record(cfg: RunConfig) -> dict:
         d["budget_ms"] = cfg.budget_ms
     if any(suites.is_sim(x) for x in cfg.suites):
         from ..task import paths
-        from ..task.physics import CONTROL_DT
 
-        d["sim"] = {"mode": cfg.sim, "episodes": cfg.sim_n, "control_dt_s": CONTROL_DT,
-                    "reach_steps": paths.SIM_REACH_STEPS, "track_band": list(paths.TRACK_BAND),
-                    "flip_threshold": paths.FLIP_THRESHOLD,
+        rates = {x: suites.control_hz(x, cfg.control_hz) for x in cfg.suites if suites.is_sim(x)}
+        d["sim"] = {"mode": cfg.sim, "episodes": cfg.sim_n, "control_hz": cfg.control_hz,
+                    "control_dt_s": 1.0 / cfg.control_hz, "suite_control_hz": rates,
+                    "realtime": cfg.realtime, "realtime_suites": [x for x in cfg.suites if x in suites.REALTIME_SUITES],
+                    "reach_s": paths.SIM_REACH_S, "track_band": list(paths.TRACK_BAND),
+                    "flip_speed": paths.FLIP_SPEED,
                     "note": "in every protocol, an episode's solver makes one step (differential methods) or one "
                             "search warm-started at the measured q (any other) per control period; the command is "
-                            "scaled into the velocity limits"}
+                            "scaled into the velocity limits"
+                            + ("; in real time each command acts after the solver's measured compute time and a "
+                               "solve as long as the period misses its deadline (the arm keeps the previous "
+                               "command), so the episodes depend on the machine's speed and load"
+                               if cfg.realtime or any(x in suites.REALTIME_SUITES for x in cfg.suites) else "")}
     return d
+
+
+MANY_LOCKED = 3  # more locked joints than this are reported in one line
+
+
+def loading_notes(record: dict) -> list[str]:
+    """One line per note of what loading changed or assumed, per robot of run.json's ``robots``; the
+    joints locked off the end effector's chain in one line when there are many."""
+    out = []
+    for label, rec in sorted(record.items()):
+        notes = [n for n in rec.get("notes", []) if isinstance(n, str)]
+        off = [n for n in notes if "is off the chain to the end effector" in n]
+        if len(off) > MANY_LOCKED:
+            names = [n.split("'")[1] for n in off if n.count("'") >= 2]
+            notes = [n for n in notes if n not in off]
+            notes.insert(0, f"{len(off)} joints off the chain to the end effector locked at their home keyframe "
+                            f"or reference values ({', '.join(names[:4])}, ...; run.json has each)")
+        out += [f"note: robot {label}: {n}" for n in notes]
+    return out
 
 
 def _term_to_interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def run(cfg: RunConfig, out, *, resume: bool = False, progress: bool = True) -> RunOutcome:
-    """Run (or, with ``resume``, continue) the benchmark into directory ``out``.
+def run(cfg: RunConfig, out, *, resume: bool = False, progress: bool = True, say=None) -> RunOutcome:
+    """Run (or, with ``resume``, continue) the benchmark into directory ``out``; ``say(line)``, when given,
+    gets what loading each robot changed or assumed (:func:`loading_notes`), once, before the trials.
 
     Raises:
         RunError: ``out`` is already a run (without ``resume``), or its plan differs on resume;
@@ -120,7 +146,7 @@ def run(cfg: RunConfig, out, *, resume: bool = False, progress: bool = True) -> 
     """
     executor = executors.make(cfg)  # a Dask executor connects (or starts its LocalCluster) now
     try:
-        return _run(cfg, Path(out), resume, progress, executor)
+        return _run(cfg, Path(out), resume, progress, executor, say)
     finally:
         executor.close()
 
@@ -177,7 +203,7 @@ def check_model_files(out: Path) -> None:
         raise RunError(f"cannot resume {out}: {changed[0]}; its trials would not be comparable")
 
 
-def _run(cfg: RunConfig, out: Path, resume: bool, progress: bool, executor) -> RunOutcome:
+def _run(cfg: RunConfig, out: Path, resume: bool, progress: bool, executor, say=None) -> RunOutcome:
     if resume:
         check_model_files(out)
     load_plugins()
@@ -186,16 +212,19 @@ def _run(cfg: RunConfig, out: Path, resume: bool, progress: bool, executor) -> R
         raise RunError("nothing to run: every solver was skipped on every robot ("
                        + "; ".join(f"{s['solver']} on {s['robot']}: {s['reason']}" for s in skipped) + ")")
     with RunLock(out, "--resume" if resume else "--out"):
-        return _locked_run(cfg, out, resume, progress, executor, combos, skipped)
+        return _locked_run(cfg, out, resume, progress, executor, combos, skipped, say)
 
 
-def _locked_run(cfg, out: Path, resume: bool, progress: bool, executor, combos, skipped) -> RunOutcome:
+def _locked_run(cfg, out: Path, resume: bool, progress: bool, executor, combos, skipped, say=None) -> RunOutcome:
     meta_path = out / "run.json"
     for d in (out, out / JOURNAL):  # what an atomic write killed with SIGKILL left behind
         remove_stale_tmp(d)
     meta = _open_meta(cfg, out, resume, combos, skipped)
     if meta.status == "complete":
         return RunOutcome(out, 0, len(combos), skipped, resumed=True, already_complete=True)
+    if say is not None:
+        for line in loading_notes(meta.robots or {}):
+            say(line)
     meta.write(meta_path)
     old_term = None
     if hasattr(signal, "SIGTERM") and threading.current_thread() is threading.main_thread():

@@ -65,13 +65,16 @@ class Context:
         return self._truth
 
     def sim_env(self, suite: str, cfg: RunConfig):
-        """The reach environment of sim suite ``suite`` in the run's mode and tolerances, made once."""
+        """The reach environment of sim suite ``suite`` in the run's mode, tolerances and control rate (the
+        suite's own, for ``sim-servo``), made once."""
         if suite not in self._envs:
             from ..task.env import ReachEnv
-            from ..task.paths import SIM_REACH_STEPS
+            from ..task.paths import reach_steps
 
+            hz = suites.control_hz(suite, cfg.control_hz)
             self._envs[suite] = ReachEnv(self.robot, suite, mode=cfg.sim, tol_pos=cfg.tol_pos, tol_rot=cfg.tol_rot,
-                                         max_steps=SIM_REACH_STEPS if suite == "sim-reach" else None, start=cfg.start)
+                                         max_steps=reach_steps(1.0 / hz) if suite == "sim-reach" else None,
+                                         start=cfg.start, control_hz=hz)
         return self._envs[suite]
 
 
@@ -314,7 +317,7 @@ def run_trajectory_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floo
         labels.append(ctx.branches.label(chk.q) if success and ctx.branches.applies else None)
         if trial.index < FRAME_TRIALS:
             frows.append([combo.robot, combo.solver, combo.suite, trial.index, k, chk.pos_err, chk.rot_err, dq,
-                          chk.manipulability, labels[-1], None, None, None, None, None])
+                          chk.manipulability, labels[-1], None, None, None, None, None, None, None])
         q = chk.q.copy()
         answers.append(q)
     row = trial_row(combo, trial, success=ok, pose_ok=pose_all, status=status, iterations=iters,
@@ -337,24 +340,30 @@ def run_sim_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: fl
     largest tracking error (paths); iterations: summed over periods; searches: one per period;
     time_s: the solver's compute summed over periods; max_dq_norm: the largest command sent
     [rad]; max_dq_raw: the largest step asked for; min_manipulability: along the episode; flips:
-    the periods with a joint asked to jump, or (sim-path) with a branch change of the measured q on
-    an arm with a closed form (frames.csv has each period's branch).
+    the events of joints moving faster than ``paths.FLIP_SPEED`` of their velocity limits, or
+    (sim-path) of a branch change of the measured q on an arm with a closed form (frames.csv has each
+    period's branch). In real time (``cfg.realtime``, and always on ``sim-servo``) each command acts
+    after the solver's measured compute time, a solve as long as the period misses its deadline
+    (``deadline_misses``), and a solver's deadline is the period (or ``--timeout`` if shorter); status
+    ``unstable`` when the dynamic simulation became unstable (the episode stops there).
     """
     from ..task.episode import Servo, run_episode
 
     env = ctx.sim_env(combo.suite, cfg)
     searcher = ctx.searcher(cfg)
     single, cap = searcher.single, searcher.cap
+    realtime = suites.realtime(combo.suite, cfg.realtime)
+    budget_ns = int(min(cfg.timeout, env.dt if realtime else cfg.timeout) * 1e9)
 
     def timer(call):
-        return timed(call, int(cfg.timeout * 1e9), ctx.tick)
+        return timed(call, budget_ns, ctx.tick)
 
     servo = Servo(single, ctx.kin, cfg.tol_pos, cfg.tol_rot, cap, timer, trial.seed)
-    ep = run_episode(env, single, options={"trial": trial}, servo=servo, detail=True)
+    ep = run_episode(env, single, options={"trial": trial}, servo=servo, detail=True, realtime=realtime)
     labels = [ctx.branches.label(q) for q in ep.qs] if ctx.branches.applies and ep.timed_path else None
-    # A branch change is a flip on sim-path, whose paths stay clear of singularities; crossing one
-    # (sim-singular) changes the branch label however smoothly the arm moves.
-    m = ep.metrics(labels if combo.suite == "sim-path" else None)
+    # A branch change is a flip on sim-path (and sim-servo, its paths), which stay clear of singularities;
+    # crossing one (sim-singular) changes the branch label however smoothly the arm moves.
+    m = ep.metrics(labels if combo.suite in ("sim-path", "sim-servo") else None)
     ok = ep.success
     row = trial_row(combo, trial, success=ok, pose_ok=ok, status=ep.status, iterations=ep.iterations,
                     searches=ep.steps, pos_err=ep.pos_err, rot_err=ep.rot_err,
@@ -368,7 +377,8 @@ def run_sim_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: fl
         for k in range(len(ep.t)):
             frows.append([combo.robot, combo.solver, combo.suite, trial.index, k, ep.track_pos[k], ep.track_rot[k],
                           ep.step_norm[k], ep.manipulability[k + 1], None if labels is None else labels[k + 1],
-                          ep.t[k], ep.qd_demand[k], ep.qd[k], int(ep.clipped[k]), ep.step_time[k]])
+                          ep.t[k], ep.qd_demand[k], ep.qd[k], int(ep.clipped[k]), ep.step_time[k], ep.cmd_pos[k],
+                          int(ep.missed[k])])
     return row, [], frows
 
 

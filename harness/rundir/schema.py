@@ -13,7 +13,8 @@ TRIAL_COLUMNS = ("robot", "solver", "suite", "trial", "seed", "success", "pose_o
                  "solutions", "wrong", "missing", "error")
 # The sim suites' episode columns, after the others (empty for the point suites).
 SIM_COLUMNS = ("sim_time_s", "steps", "track_err_max", "track_err_rms", "qd_demand_peak", "qd_peak",
-               "vel_limit_hits", "jerk_rms", "flips", "step_time_p50_s", "step_time_p99_s")
+               "vel_limit_hits", "jerk_rms", "flips", "step_time_p50_s", "step_time_p99_s",
+               "deadline_misses", "track_err_cmd_max", "track_err_cmd_rms")
 # What a trial was given and what it answered, so that every verdict can be re-checked from the files
 # (``ikbench verify``): cells of space-separated floats (``io.vector_cell``). target: the pose, p (3) [m]
 # then R (9) row-major, one per frame for a path; q_start: the trial's start; q_answer: the answer kept
@@ -27,10 +28,11 @@ SUMMARY_COLUMNS = ("robot", "solver", "family", "suite", "n", "success_rate", "s
                    "time_fail_median_s", "time_norm_median", "pos_err_median", "pos_err_p95", "pos_err_p99",
                    "pos_err_excess_median", "rot_err_median", "rot_err_p95", "rot_err_p99", "max_dq_norm_p95",
                    "max_dq_raw_p95", "limit_violations", "branches", "solutions_median", "wrong_rate",
-                   "missing_rate") + SIM_SUMMARY_COLUMNS
+                   "missing_rate") + SIM_SUMMARY_COLUMNS + ("unstable",)
 HISTORY_COLUMNS = ("robot", "solver", "suite", "trial", "iter", "pos_err", "rot_err", "dq_norm")
 FRAME_COLUMNS = ("robot", "solver", "suite", "trial", "frame", "pos_err", "rot_err", "dq_norm", "manipulability",
-                 "branch", "t_s", "qd_demand", "qd", "clipped", "step_time_s")  # the last five: sim suites only
+                 "branch", "t_s", "qd_demand", "qd", "clipped", "step_time_s",
+                 "cmd_pos_err", "deadline_miss")  # from t_s on: sim suites only
 TIME_COLUMNS = ("time_s", "time_per_iter_s", "time_norm", "step_time_p50_s", "step_time_p99_s")  # vary between reruns
 SUMMARY_TIME_COLUMNS = ("time_median_s", "time_p95_s", "time_fail_median_s", "time_norm_median",
                         "step_time_p50_s_median", "step_time_p50_s_p95", "step_time_p99_s_median",

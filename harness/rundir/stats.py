@@ -8,6 +8,12 @@ import numpy as np
 
 from .schema import LIMIT_TOL, SIM_COLUMNS
 
+
+def _is_sim(suite: str) -> bool:
+    from ..task.suites import is_sim
+
+    return is_sim(suite)
+
 WILSON_Z = 1.959963984540054  # two-sided 95 %
 FLOOR_BLOCK = 20  # trials per block of the paired floor ratio
 
@@ -211,7 +217,7 @@ class Summary:
         self.cols = {c: Column(spill_dir, hold) for c in sorted(names)}
         self.family = family
         self.key = None
-        self.n = self.k = self.pose_ok = self.violations = 0
+        self.n = self.k = self.pose_ok = self.violations = self.unstable = 0
         self.branches: set[str] = set()  # at most the closed forms' 8 labels
         self.wrong = [0, 0]  # trials with a solution set: with a wrong solution, in all
         self.missing = [0, 0]  # trials with a solution set and a truth: missing a solution, in all
@@ -230,6 +236,7 @@ class Summary:
             v = _f(row["time_s" if c == "time_fail" else c])
             if v is not None:
                 col.add(v)
+        self.unstable += row.get("status") == "unstable"
         lv = _f(row["limit_violation"])
         if lv is not None and lv > LIMIT_TOL:
             self.violations += 1
@@ -275,6 +282,7 @@ class Summary:
             "missing_rate": self.missing[0] / self.missing[1] if self.missing[1] else None,
             **{f"{x}_{stat}": (c[x].median() if stat == "median" else c[x].percentile(95))
                for x in SIM_COLUMNS for stat in ("median", "p95")},
+            "unstable": self.unstable if _is_sim(self.key[2]) else None,
         }
 
 

@@ -5,8 +5,14 @@ period moves it, in ``kinematic`` or ``dynamic`` mode) and the reach task
 (:class:`harness.task.reach.ReachTask`: targets, errors, reward, termination, observation),
 as dm_control keeps Physics, Task and Environment apart.
 
-Action: a joint step dq (dof,) [rad] per control period, a ``Box`` bounded by the robot's
-velocity limits times the control period. Actions outside the box are clipped.
+Action: a joint step dq (dof,) [rad] per control period (``control_hz``, default 20 Hz), a ``Box``
+bounded by the robot's velocity limits times the control period. Actions outside the box are
+clipped. :meth:`ReachEnv.delay_next` makes the next action arrive later in its period (a controller's
+compute time), or miss it (the arm keeps the previous command). docs/env.md describes the action,
+the observation, the reward and termination.
+
+An unstable simulation (dynamic mode: MuJoCo's QACC warning, a non-finite state, a huge acceleration)
+terminates the episode, with the reason in ``info["unstable"]``.
 
 The episode terminates when pos_err <= tol_pos and rot_err <= tol_rot (rotation ignored for
 position-only robots) at the last target. ``gymnasium.make("ikbench/Reach-v0")`` truncates it
@@ -31,7 +37,7 @@ from robots.spatial import Pose  # noqa: E402
 from . import suites  # noqa: E402
 from ..values import positive_int  # noqa: E402
 from .gl import headless_gl  # noqa: E402
-from .physics import CONTROL_DT, MODES, ArmPhysics  # noqa: E402
+from .physics import CONTROL_DT, DEFAULT_CONTROL_HZ, MODES, ArmPhysics, control_dt  # noqa: E402
 from .reach import ReachTask  # noqa: E402
 
 MAX_EPISODE_STEPS = 400  # registered with the env: Gymnasium's TimeLimit truncates there
@@ -58,13 +64,14 @@ class ReachEnv(gym.Env):
         ee_site: the end-effector site (or URDF link) of a robot given by path, instead of ``:ee``.
         track_pos, track_rot: the tracking band of the timed paths (sim-path, sim-singular) [m], [rad]
             (default ``harness.task.paths.TRACK_BAND``).
+        control_hz: the control rate [Hz]: one step is one period of 1 / control_hz.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1 / CONTROL_DT))}
 
     def __init__(self, robot="panda", suite="reachable", mode="kinematic", tol_pos=1e-4, tol_rot=1e-3,
                  max_steps=MAX_EPISODE_STEPS, start="random", rot_weight=0.1, render_mode=None, width=480, height=360,
-                 ee_site=None, track_pos=None, track_rot=None):
+                 ee_site=None, track_pos=None, track_rot=None, control_hz=DEFAULT_CONTROL_HZ):
         if isinstance(robot, (str, os.PathLike)):
             from ..run.specs import parse_robot
 
@@ -72,7 +79,10 @@ class ReachEnv(gym.Env):
         elif ee_site is not None:
             raise InputError("ee_site is for a robot given by name or path, not a loaded robots.Robot")
         self.robot = robot
-        self.task = ReachTask(self.robot, suite, tol_pos, tol_rot, start, rot_weight, track_pos, track_rot)
+        self.dt = control_dt(control_hz)
+        self.control_hz = 1.0 / self.dt
+        self.metadata = {**self.metadata, "render_fps": max(1, int(round(self.control_hz)))}
+        self.task = ReachTask(self.robot, suite, tol_pos, tol_rot, start, rot_weight, track_pos, track_rot, self.dt)
         if mode not in MODES:
             raise UnknownNameError("mode", mode, MODES)
         self.max_steps = None if max_steps is None else positive_int("max_steps", max_steps)
@@ -80,7 +90,7 @@ class ReachEnv(gym.Env):
             raise UnknownNameError("render_mode", render_mode, ["rgb_array"])
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)
-        self.physics = ArmPhysics(self.robot, mode)
+        self.physics = ArmPhysics(self.robot, mode, self.dt)
         r = self.robot
         self.mode, self.suite, self.start = mode, self.task.suite, self.task.start
         self.tol_pos, self.tol_rot = self.task.tol_pos, self.task.tol_rot
@@ -89,11 +99,12 @@ class ReachEnv(gym.Env):
         self.position_only = r.position_only
         self._lo, self._hi = self.physics.lo, self.physics.hi
         self.model, self.data = self.physics.model, self.physics.data
-        step_bound = np.asarray(r.velocity_limits, dtype=float) * CONTROL_DT
+        step_bound = np.asarray(r.velocity_limits, dtype=float) * self.dt
         self.action_space = gym.spaces.Box(-step_bound, step_bound, dtype=np.float64)
         self.observation_space = self.task.observation_space()
         self._renderer = None
         self.steps = 0
+        self._latency = 0.0
 
     # --- state, as the physics and the task hold it -----------------------------------------
     @property
@@ -132,15 +143,32 @@ class ReachEnv(gym.Env):
         q0 = self.task.draw(int(self.np_random.integers(0, 2**62)), options)
         self.physics.reset(q0)
         self.steps = 0
+        self._latency = 0.0
         return self.task.observe(self.physics.q, self.physics.sim_time)
+
+    def delay_next(self, latency: float) -> None:
+        """Make the next step's action arrive ``latency`` [s] into its period (the arm keeps the previous
+        command until then); at or past the period it misses the period, and the arm keeps the previous
+        command throughout (a missed deadline). One step only: the one after it arrives at once again."""
+        latency = float(latency)
+        if not latency >= 0.0:
+            raise InputError(f"latency must be >= 0 s, got {latency!r}")
+        self._latency = latency
 
     def step(self, action):
         dq = np.clip(np.asarray(action, dtype=float).reshape(self.dof), self.action_space.low, self.action_space.high)
         if not np.all(np.isfinite(dq)):
             raise InputError(f"action must be finite, got {dq.tolist()}")
-        self.physics.advance(dq)
+        latency, self._latency = self._latency, 0.0
+        missed = latency >= self.dt
+        self.physics.advance(None if missed else dq, latency)
         self.steps += 1
         obs, reward, terminated, info = self.task.after_step(self.physics.q, self.physics.sim_time)
+        info["deadline_missed"] = missed
+        if self.physics.unstable:
+            info["unstable"] = self.physics.unstable
+            info["success"] = False
+            terminated = True
         truncated = not terminated and self.max_steps is not None and self.steps >= self.max_steps
         return obs, reward, terminated, truncated, info
 

@@ -13,14 +13,23 @@ are used; a period whose demand was scaled is a velocity-limit hit. The time per
 solver's own work only (the step with its FK and Jacobian, or the solver's call), timed like any
 solve.
 
+**In real time** (``realtime=True``, ``ikbench run --realtime``, the default of the sim suites) the
+command computed from the measured q(t) reaches the arm after the solver's measured compute time,
+inside the period (:meth:`harness.task.env.ReachEnv.delay_next`); a solve that takes the whole period
+or longer misses its deadline: its command is dropped, the arm keeps the previous one, and the
+period counts in ``deadline_misses``. Without it the command acts at the start of the period, as if
+the solver took no time.
+
 **What an episode measures** (:class:`Episode`), per control period and over the episode:
-tracking error (on the timed paths: the distance from the frame the period aimed at), the joint
+tracking error (on the timed paths: the distance from the reference the period aimed at) of the
+arm as it moved, and of the command (the pose of the goal sent, as a kinematic replay of the
+solver's commands would be: in dynamic mode the difference is the actuators' error), the joint
 speed demanded and the one the arm moved at (the largest over joints, as a fraction of that
 joint's velocity limit), velocity-limit hits, jerk (third differences of the measured q), flips
-(periods where the solver asked some joint to move more than ``paths.FLIP_THRESHOLD`` in one
-period, or, for an arm with a closed form, where the arm's branch changed: the configuration flips
-users see on paths), the manipulability along the way, and the
-compute time per period.
+(events: a run of periods in which some joint moved faster than ``paths.FLIP_SPEED`` of its
+velocity limit, or, on an arm with a closed form, in which the branch of the measured q changed;
+counted once per run), deadline misses, the manipulability along the way, and the compute time per
+period.
 """
 
 from __future__ import annotations
@@ -32,7 +41,7 @@ import numpy as np
 
 from robots.spatial import so3_log
 
-from .paths import FLIP_THRESHOLD
+from .paths import FLIP_SPEED
 from .physics import CONTROL_DT
 
 
@@ -136,18 +145,27 @@ class Episode:
     manipulability: list = field(default_factory=list)  # per period: at the measured q after it
     step_time: list = field(default_factory=list)  # per period: compute [s]
     qs: list = field(default_factory=list)  # measured q: the start, then after every period
+    cmd_pos: list = field(default_factory=list)  # per period: position error of the command's goal [m]
+    cmd_rot: list = field(default_factory=list)
+    missed: list = field(default_factory=list)  # per period: its command missed the deadline
     limit_violation: float = 0.0
     timed_path: bool = False
+    dt: float = CONTROL_DT  # [s] the control period
 
     @property
     def sim_time_s(self) -> float:
-        return self.steps * CONTROL_DT
+        return self.steps * self.dt
+
+    @property
+    def deadline_misses(self) -> int:
+        return int(sum(self.missed))
 
     def flip_periods(self, labels=None) -> list[bool]:
-        """Per period: a flip, some joint asked to move more than ``FLIP_THRESHOLD``, or (with ``labels``,
-        the closed-form branch of the start and of each period's measured q, None where there is none)
-        the branch changed from the last labelled configuration."""
-        out = [j > FLIP_THRESHOLD for j in self.jump]
+        """Per period: part of a flip, some joint moved faster than ``FLIP_SPEED`` of its velocity limit
+        (|dq_j| > FLIP_SPEED qd_max_j dt), or (with ``labels``, the closed-form branch of the start and of
+        each period's measured q, None where there is none) the branch changed from the last labelled
+        configuration."""
+        out = [v > FLIP_SPEED for v in self.qd]
         if labels is not None:
             last = labels[0] if labels else None
             for k, b in enumerate(labels[1:len(out) + 1]):
@@ -158,21 +176,31 @@ class Episode:
                 last = b
         return out
 
+    def flips(self, labels=None) -> int:
+        """Flip events: runs of consecutive :meth:`flip_periods`, each counted once."""
+        periods = self.flip_periods(labels)
+        return int(sum(1 for k, f in enumerate(periods) if f and (k == 0 or not periods[k - 1])))
+
     def metrics(self, labels=None) -> dict:
         """The episode's columns of trials.csv (see docs/columns.md); ``labels`` as for :meth:`flip_periods`."""
         st = np.asarray(self.step_time, dtype=float)
         tp = np.asarray(self.track_pos, dtype=float)
+        cp = np.asarray(self.cmd_pos, dtype=float)
+        timed = self.timed_path
         out = {
             "sim_time_s": self.sim_time_s, "steps": self.steps,
-            "track_err_max": float(tp.max()) if self.timed_path and tp.size else None,
-            "track_err_rms": float(np.sqrt(np.mean(tp * tp))) if self.timed_path and tp.size else None,
+            "track_err_max": float(tp.max()) if timed and tp.size else None,
+            "track_err_rms": float(np.sqrt(np.mean(tp * tp))) if timed and tp.size else None,
             "qd_demand_peak": float(max(self.qd_demand)) if self.qd_demand else None,
             "qd_peak": float(max(self.qd)) if self.qd else None,
             "vel_limit_hits": int(sum(self.clipped)),
             "jerk_rms": self.jerk_rms(),
-            "flips": int(sum(self.flip_periods(labels))) if self.timed_path else None,
+            "flips": self.flips(labels) if timed else None,
             "step_time_p50_s": float(np.median(st)) if st.size else None,
             "step_time_p99_s": float(np.percentile(st, 99)) if st.size else None,
+            "deadline_misses": self.deadline_misses,
+            "track_err_cmd_max": float(cp.max()) if timed and cp.size else None,
+            "track_err_cmd_rms": float(np.sqrt(np.mean(cp * cp))) if timed and cp.size else None,
         }
         return out
 
@@ -180,7 +208,7 @@ class Episode:
         """RMS over joints and periods of the third difference of the measured q over dt^3 [rad/s^3]."""
         if len(self.qs) < 4:
             return None
-        j = np.diff(np.asarray(self.qs, dtype=float), n=3, axis=0) / CONTROL_DT ** 3
+        j = np.diff(np.asarray(self.qs, dtype=float), n=3, axis=0) / self.dt ** 3
         return float(np.sqrt(np.mean(j * j)))
 
 
@@ -188,7 +216,7 @@ def _violation(q, lo, hi) -> float:
     return float(max(0.0, np.max(lo - q), np.max(q - hi)))
 
 
-def run_episode(env, solver, seed=None, options=None, max_step=None, *, servo=None, detail=False):
+def run_episode(env, solver, seed=None, options=None, max_step=None, *, servo=None, detail=False, realtime=False):
     """Drive one episode of ``env`` with ``solver`` (see the module docstring for how).
 
     Args:
@@ -199,6 +227,8 @@ def run_episode(env, solver, seed=None, options=None, max_step=None, *, servo=No
         servo: a :class:`Servo` to drive with (the run's timer and budget); made from ``solver``
             with the env's tolerances when None.
         detail: return the :class:`Episode` instead of the summary dict.
+        realtime: apply each command after the solver's measured compute time, and drop one that
+            takes the whole period (a missed deadline: the arm keeps the previous command).
 
     Returns:
         dict with steps, success, pos_err [m], rot_err [rad], sim_time [s] (dynamic mode),
@@ -210,10 +240,12 @@ def run_episode(env, solver, seed=None, options=None, max_step=None, *, servo=No
     kin = env.kin
     servo = servo or Servo(solver, kin, env.tol_pos, env.tol_rot)
     high = env.action_space.high
-    vmax_dt = np.asarray(env.robot.velocity_limits, dtype=float) * CONTROL_DT
+    dt = getattr(env, "dt", CONTROL_DT)
+    vmax_dt = np.asarray(env.robot.velocity_limits, dtype=float) * dt
     lo, hi = env._lo, env._hi
-    ep = Episode(timed_path=env.task.timed)
+    ep = Episode(timed_path=env.task.timed, dt=dt)
     q = env.q.copy()
+    goal = q.copy()  # the command in force: hold the start
     ep.qs.append(q.copy())
     ep.manipulability.append(info["manipulability"])
     ep.limit_violation = _violation(q, lo, hi)
@@ -241,17 +273,30 @@ def run_episode(env, solver, seed=None, options=None, max_step=None, *, servo=No
             cmd = cmd / ratio
         ep.clipped.append(clipped)
         ep.step_norm.append(float(np.linalg.norm(cmd)))
-        obs, reward, terminated, truncated, info = top.step(np.clip(cmd, -high, high))
+        cmd = np.clip(cmd, -high, high)
+        missed = realtime and elapsed >= dt
+        if not missed:
+            goal = np.clip(q + cmd, lo, hi)
+        pe, re = env.task.errors(*kin.fk(goal))  # the command's error: where it sends the arm this period
+        ep.cmd_pos.append(float(pe))
+        ep.cmd_rot.append(float(re))
+        ep.missed.append(missed)
+        if realtime:
+            env.delay_next(elapsed)
+        obs, reward, terminated, truncated, info = top.step(cmd)
         qn = env.q.copy()
         ep.reward += reward
         ep.steps += 1
-        ep.t.append(ep.steps * CONTROL_DT)
+        ep.t.append(ep.steps * dt)
         ep.track_pos.append(float(info["pos_err"]))
         ep.track_rot.append(float(info["rot_err"]))
         ep.manipulability.append(float(info["manipulability"]))
         ep.qd.append(float(np.max(np.abs(qn - q) / vmax_dt)) if q.size else 0.0)
         ep.qs.append(qn)
         ep.limit_violation = max(ep.limit_violation, _violation(qn, lo, hi))
+        if info.get("unstable"):
+            ep.status, ep.error = "unstable", f"the simulation became unstable: {info['unstable']}"
+            break
         if terminated or truncated:
             break
     ep.success = bool(info.get("success", False)) and not ep.error

@@ -1,7 +1,8 @@
 """Time-parametrised task-space paths for the simulation suites, sized to each arm's workspace.
 
-A path is a sequence of poses, one per control period (``CONTROL_DT``): frame k is where the end
-effector should be at time k * CONTROL_DT. Frame 0 is the start pose, and the arm starts at a
+A path is a sequence of poses ``PATH_DT`` (50 ms) apart: frame k is where the end effector should
+be at time k * PATH_DT (the reach task follows the path between the frames at any control rate:
+:mod:`harness.task.reach`). Frame 0 is the start pose, and the arm starts at a
 configuration whose FK is that pose, so tracking starts with no error.
 
 ``sim-path`` (the shapes of published path-following benchmarks: TORM, CppFlow, RelaxedIK)
@@ -33,9 +34,10 @@ import numpy as np
 
 from robots.spatial import Pose, matrix_to_quat, quat_to_matrix, slerp, so3_log
 
-from .physics import CONTROL_DT
 
-SIM_REACH_STEPS = 200  # control periods a sim-reach episode may take (10 s)
+PATH_DT = 0.05  # [s] the spacing of a path's frames (and the default control period)
+SIM_REACH_S = 10.0  # [s] a sim-reach episode's time limit
+SIM_REACH_STEPS = 200  # control periods a sim-reach episode may take at 20 Hz (SIM_REACH_S)
 PATH_SHAPES = ("circle", "square", "figure-eight", "writing")
 PATH_SIZE = 0.15  # a shape's extent, as a fraction of the reach
 PATH_SPEED = 0.25  # peak path speed [reaches per second], at most PATH_SPEED_MAX
@@ -45,7 +47,7 @@ SINGULAR_SEGMENT_S = 2.0  # [s] one segment of a singular crossing
 SINGULAR_DELTA = 0.35  # [rad or m] how far the ends of a crossing lie from the singular posture
 SINGULAR_MARGIN = 0.5  # [rad] other singular joints stay this far from their singular values
 TRACK_BAND = (5e-3, 0.05)  # [m], [rad]: a path is tracked when every period's error is inside
-FLIP_THRESHOLD = 0.5  # [rad or m] a joint asked to move more than this in one period: a flip
+FLIP_SPEED = 0.9  # a joint moved at more than this fraction of its velocity limit: a jump (paths need <= 0.5)
 MIN_JERK_PEAK = 1.875  # peak speed of the minimum-jerk profile, in path lengths per duration
 
 # Singular crossings of the built-in arms: (label, joint index, singular value, "cross" or "touch").
@@ -62,6 +64,11 @@ CROSSINGS: dict[str, tuple[tuple[str, object, float, str], ...]] = {
 }
 
 
+def reach_steps(control_dt: float) -> int:
+    """Control periods of a sim-reach episode at period ``control_dt`` [s]: ``SIM_REACH_S`` of them."""
+    return max(1, int(round(SIM_REACH_S / control_dt)))
+
+
 def min_jerk(tau):
     """The minimum-jerk profile s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 on [0, 1]."""
     tau = np.clip(tau, 0.0, 1.0)
@@ -70,7 +77,7 @@ def min_jerk(tau):
 
 def profile(duration: float) -> np.ndarray:
     """s at each control period of a segment of ``duration`` [s] (frame 0 excluded, the end included)."""
-    n = max(2, int(math.ceil(duration / CONTROL_DT)))
+    n = max(2, int(math.ceil(duration / PATH_DT)))
     return min_jerk(np.arange(1, n + 1) / n)
 
 
@@ -181,7 +188,7 @@ def feasible(robot, kin, frames, q0, median_manip: float) -> bool:
     margin = np.minimum(path - lo, hi - path)
     if float(margin.min()) < 0.05:
         return False
-    speed = np.max(np.abs(np.diff(path, axis=0)), axis=0) / CONTROL_DT
+    speed = np.max(np.abs(np.diff(path, axis=0)), axis=0) / PATH_DT
     return bool(np.all(speed <= 0.5 * np.asarray(robot.velocity_limits)))
 
 
@@ -315,6 +322,6 @@ def sim_singular(robot, kin, consts, rng, index: int, stretch):
             _path, _worst, manip = follow(kin, frames, seq[0], lo, hi)
             m = np.array([kin.manipulability(x) for x in _path])
             k = int(np.argmin(m))
-            kind = f"boundary (numerical: min manipulability {m[k]:.2g} at {k * CONTROL_DT:.2f} s)"
+            kind = f"boundary (numerical: min manipulability {m[k]:.2g} at {k * PATH_DT:.2f} s)"
         return tuple(frames), np.array(seq[0], dtype=float), kind
     raise RuntimeError(f"no {label} crossing found for {robot.name} in 200 tries")

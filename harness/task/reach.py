@@ -5,11 +5,14 @@ Targets that move along a path are part of the task, not of the physics:
 
 - the trajectory suite: the current frame advances each time its target is reached; the task
   is done at the last one;
-- the timed paths (sim-path, sim-singular): frame k is where the end effector should be at time
-  k * CONTROL_DT. The observation after period k shows frame k + 1 (where to be at the end of
-  the next period), and ``info`` the tracking error of the period just ended (its distance from
-  frame k). The task is done after the last frame's period; it succeeded when every period's
-  error stayed inside the tracking band (``track_pos``, ``track_rot``).
+- the timed paths (sim-path, sim-singular): the trial's frames are the path at
+  ``paths.PATH_DT`` (20 Hz) spacing; the reference at time t is the path there (position linear,
+  orientation slerp between the two frames around t), so any control rate follows the same path.
+  Period k (1-based) aims at the reference at k * control_dt. The observation after period k shows
+  the reference of period k + 1 (where to be at the end of the next period), and ``info`` the
+  tracking error of the period just ended (its distance from period k's reference). The task is done
+  after the period that ends at the path's end; it succeeded when every period's error stayed inside
+  the tracking band (``track_pos``, ``track_rot``). At 20 Hz the references are the frames.
 
 Observation: a flat ``Box`` (float64) laid out as
 
@@ -21,11 +24,13 @@ Reward: -(pos_err + rot_weight * rot_err).
 
 from __future__ import annotations
 
+import math
+
 import gymnasium as gym
 import numpy as np
 
 from robots.errors import InputError
-from robots.spatial import Pose, matrix_to_quat, pose_error
+from robots.spatial import Pose, matrix_to_quat, pose_error, quat_to_matrix, slerp
 
 from ..values import positive_float
 from . import suites
@@ -41,11 +46,17 @@ class ReachTask:
         tol_rot: rotation tolerance [rad] (ignored for position-only robots).
         start: "random" or "home" start configurations.
         rot_weight: w in the reward -(pos_err + w rot_err) [m/rad].
+        control_dt: the control period [s] (the timed paths' references are spaced by it).
     """
 
     def __init__(self, robot, suite="reachable", tol_pos=1e-4, tol_rot=1e-3, start="random", rot_weight=0.1,
-                 track_pos=None, track_rot=None):
-        from .paths import TRACK_BAND
+                 track_pos=None, track_rot=None, control_dt=None):
+        from .paths import PATH_DT, TRACK_BAND
+
+        self.dt = PATH_DT if control_dt is None else positive_float("control_dt", control_dt)
+        self._ratio = self.dt / PATH_DT
+        self.periods = 0  # a timed path's control periods
+        self._ref = None  # (period, its reference pose)
 
         self.robot = robot
         self.suite = suites.check_suite(suite)
@@ -76,10 +87,29 @@ class ReachTask:
 
     @property
     def target(self) -> Pose:
-        return self.targets[self.frame]
+        """The current target: the trajectory's current frame, or the reference of the period a timed
+        path is in (``frame``, 1-based)."""
+        if not self.timed or len(self.targets) < 2:
+            return self.targets[self.frame]
+        if self._ref is None or self._ref[0] != self.frame:
+            self._ref = (self.frame, self.reference(self.frame))
+        return self._ref[1]
+
+    def reference(self, period: int) -> Pose:
+        """A timed path's pose at the end of control period ``period`` (0: the start)."""
+        x = min(period * self._ratio, len(self.targets) - 1.0)
+        i = int(math.floor(x + 1e-9))
+        u = x - i
+        if u <= 1e-9 or i >= len(self.targets) - 1:
+            return self.targets[min(i, len(self.targets) - 1)]
+        a, b = self.targets[i], self.targets[i + 1]
+        q = slerp(matrix_to_quat(a.R), matrix_to_quat(b.R), float(u))
+        return Pose(a.p + u * (b.p - a.p), quat_to_matrix(q))
 
     @property
     def last_frame(self) -> bool:
+        if self.timed and len(self.targets) > 1:
+            return self.frame >= self.periods
         return self.frame == len(self.targets) - 1
 
     def draw(self, tseed: int, options=None) -> np.ndarray:
@@ -102,6 +132,8 @@ class ReachTask:
                 if q0.shape != (self.robot.dof,) or not np.all(np.isfinite(q0)):
                     raise InputError(f"q0 must be {self.robot.dof} finite numbers, got {q0.tolist()}")
         self.frame = 1 if self.timed and len(self.targets) > 1 else 0
+        self.periods = max(1, int(math.ceil((len(self.targets) - 1) / self._ratio - 1e-9)))
+        self._ref = None
         self.tracked = True
         return q0
 

@@ -19,11 +19,13 @@ Suites:
 Simulation suites, run as episodes of the reach task (:mod:`harness.task.env`), the arm moved
 by MuJoCo one control period at a time (:mod:`harness.task.paths` makes their paths):
     sim-reach: a reachable target (as in ``reachable``) from the start configuration, reached
-        in closed loop within ``paths.SIM_REACH_STEPS`` control periods.
+        in closed loop within ``paths.SIM_REACH_S`` (10 s of control periods).
     sim-path: a circle, square, figure eight or writing path (trial index mod 4) sized to the
         workspace and timed, from a configuration on its first pose.
     sim-singular: a timed path through one of the arm's singularities (trial index mod the
         arm's crossings), from a configuration on its first pose.
+    sim-servo: sim-path's episodes (the same trials) at ``SERVO_HZ`` (500 Hz), always in real time: which solvers
+        can servo an arm at a real controller's rate (a solve longer than 2 ms misses its deadline).
 
 Start configurations: uniform random within limits (``start="random"``, drawn from a stream
 of its own) or the robot's home pose (``start="home"``).
@@ -42,7 +44,11 @@ from robots.spatial import Pose, matrix_to_quat, quat_to_matrix, slerp
 
 from ..values import positive_int
 
-SIM_SUITES = ("sim-reach", "sim-path", "sim-singular")
+SIM_SUITES = ("sim-reach", "sim-path", "sim-singular", "sim-servo")
+SERVO_HZ = 500.0  # [Hz] sim-servo's control rate, a real arm controller's (the Panda's FCI runs at 1 kHz)
+SUITE_RATES = {"sim-servo": SERVO_HZ}  # sim suites with a control rate of their own
+REALTIME_SUITES = ("sim-servo",)  # sim suites always run in real time
+SAME_TRIALS = {"sim-servo": "sim-path"}  # a suite whose trials (seeds, paths, starts) are another's
 SUITES = ("reachable", "near-singular", "unreachable", "trajectory") + SIM_SUITES
 DEFAULT_SUITES = ("reachable", "near-singular", "unreachable")
 STARTS = ("random", "home")
@@ -333,7 +339,7 @@ def _sim_singular(robot, rng, srng, start, index):
     return frames, q0, kind, q0
 
 
-_INDEXED = {"sim-path": _sim_path, "sim-singular": _sim_singular}  # makers that take the trial index
+_INDEXED = {"sim-path": _sim_path, "sim-singular": _sim_singular, "sim-servo": _sim_path}  # take the trial index
 _MAKERS = {"sim-reach": _reachable, "reachable": _reachable, "near-singular": _near_singular, "unreachable": _unreachable,
            "trajectory": _trajectory}
 
@@ -352,7 +358,7 @@ def trial(name: str, robot, index: int, seed: int, start: str = "random") -> Tri
     check_start(start)
     if index < 0:
         raise InputError(f"trial index must be >= 0, got {index}")
-    tseed = trial_seed(seed, robot.name, name, index)
+    tseed = trial_seed(seed, robot.name, SAME_TRIALS.get(name, name), index)
     rng, srng = _streams(tseed)
     if name in _INDEXED:
         targets, q0, kind, q_ref = _INDEXED[name](robot, rng, srng, start, index)
@@ -381,8 +387,18 @@ def is_sim(name: str) -> bool:
 
 
 def is_timed_path(name: str) -> bool:
-    """Whether suite ``name``'s targets move with time (one frame per control period)."""
-    return name in ("sim-path", "sim-singular")
+    """Whether suite ``name``'s targets move with time (a reference per control period)."""
+    return name in ("sim-path", "sim-singular", "sim-servo")
+
+
+def control_hz(name: str, default: float) -> float:
+    """The control rate [Hz] of sim suite ``name``: its own (``SUITE_RATES``), else ``default``."""
+    return SUITE_RATES.get(name, float(default))
+
+
+def realtime(name: str, default: bool) -> bool:
+    """Whether sim suite ``name`` runs in real time: always for ``REALTIME_SUITES``, else ``default``."""
+    return name in REALTIME_SUITES or bool(default)
 
 
 def n_solves(name: str) -> int:
