@@ -195,3 +195,26 @@ def test_not_a_run_or_a_changed_model_exits_2(tmp_path, capsys):
     arm.write_text(arm.read_text() + "\n<!-- edited -->\n")
     rc, out, err = _verify(capsys, run)
     assert rc == 2 and "changed since the run" in err and err.count("\n") == 1
+
+
+def test_sim_rows_are_checked_for_their_status_misses_and_command_errors(tmp_path, capsys):
+    """A sim-path run verifies; edited to claim a success for an unstable episode, another deadline count, or
+    another command error than its periods in frames.csv, it fails naming each."""
+    out = _run(tmp_path / "sim", robots=("planar2",), solvers=("dls",), suites=("sim-path", "sim-reach"), n=2,
+               sim="kinematic", realtime=False)
+    rc, text, _ = _verify(capsys, out)
+    assert rc == 0 and "sim-path (tracking errors of frames.csv)" in text
+
+    def tamper(header, rows):
+        col = header.index
+        path = next(r for r in rows if r[col("suite")] == "sim-path")
+        path[col("deadline_misses")] = "3"
+        path[col("track_err_cmd_max")] = repr(float(path[col("track_err_cmd_max")]) * 2)
+        reach = next(r for r in rows if r[col("suite")] == "sim-reach" and r[col("success")] == "1")
+        reach[col("status")] = "unstable"
+
+    rc, text, _ = _verify(capsys, _edit(out, tmp_path / "edited", tamper))
+    assert rc == 1
+    assert "deadline_misses=3 but frames.csv has 0 missed periods" in text
+    assert "track_err_cmd_max=" in text and "but the largest command error of frames.csv is" in text
+    assert "success=1 but the simulation became unstable (status unstable)" in text

@@ -264,10 +264,15 @@ def resolve_robots(spec: list[str], package_path=(), *, check: bool = True) -> t
     spec = [x for token in spec for x in (robots.names() if token == "all" else [token])]
     refs, fixed = [], set()
     for token in spec:
-        if token == "zoo":  # the published arms of the installed description packages, labelled by the zoo
+        if token == "zoo" or token.startswith("zoo/"):  # published arms of the installed description packages
             from robots import zoo
 
-            for arm in zoo.found():
+            arms = zoo.found()
+            if token != "zoo":
+                arms = [a for a in arms if a.label == token]
+                if not arms:  # docs/zoo.md lists every arm and the package that ships it
+                    raise UnknownNameError("zoo arm of the installed packages", token, [a.label for a in zoo.found()])
+            for arm in arms:
                 fixed.add(len(refs))
                 refs.append(RobotRef(arm.label, path=str(arm.path), ee=arm.ee, lock=arm.lock_list(), home=arm.home,
                                      geometry=arm.geometry))
