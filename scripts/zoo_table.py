@@ -27,8 +27,8 @@ def _cells(summary: Path, suite: str) -> dict[tuple[str, str], dict]:
         return {(r["robot"], r["solver"]): r for r in csv.DictReader(f) if r["suite"] == suite}
 
 
-def table(run: Path, suite: str = "reachable") -> str:
-    """The markdown page of the run in ``run``."""
+def table(run: Path, suite: str = "reachable", note: str = "") -> str:
+    """The markdown page of the run in ``run`` (``note``: a paragraph put under the title)."""
     meta = json.loads((run / "run.json").read_text())
     cells = _cells(run / "summary.csv", suite)
     args = meta.get("args", {})
@@ -62,6 +62,7 @@ def table(run: Path, suite: str = "reachable") -> str:
     out = [
         "# The zoo: every solver on published arms",
         "",
+        *([note, ""] if note else []),
         f"Suite `{suite}`, n = {args.get('n')} targets per arm and solver, seed {args.get('seed')}, tolerances "
         f"{tol}, protocol `{args.get('protocol')}` ({args.get('searches')} searches), on "
         f"{machine.get('cpu', 'an unnamed CPU')} ({machine.get('cores', '?')} cores), ikbench "
@@ -89,6 +90,7 @@ def main(argv=None) -> int:
     p.add_argument("--solvers", default="own", help="solvers with --run (default: own)")
     p.add_argument("--suite", default="reachable")
     p.add_argument("--out", default="results/zoo.md")
+    p.add_argument("--note", default="", help="a paragraph put under the title")
     a = p.parse_args(argv)
     run = Path(a.run or a.dir or "")
     if a.run:
@@ -98,7 +100,7 @@ def main(argv=None) -> int:
             return 1
     elif not a.dir:
         p.error("give a run directory, or --run DIR")
-    Path(a.out).write_text(table(run, a.suite))
+    Path(a.out).write_text(table(run, a.suite, a.note))
     print(f"wrote {a.out}", file=sys.stderr)
     return 0
 

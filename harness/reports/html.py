@@ -101,6 +101,7 @@ SIM_COLUMNS = (  # the sim suites' tables
     ("tracking error max [m] (median)", ("track_err_max_median",), fmt_sci),
     ("tracking error max [m] (p95)", ("track_err_max_p95",), fmt_sci),
     ("tracking error RMS [m] (median)", ("track_err_rms_median",), fmt_sci),
+    ("commands' tracking error max [m] (median)", ("track_err_cmd_max_median",), fmt_sci),
     ("speed asked / limit (median)", ("qd_demand_peak_median",), fmt_sci),
     ("speed asked / limit (p95)", ("qd_demand_peak_p95",), fmt_sci),
     ("speed moved / limit (median)", ("qd_peak_median",), fmt_sci),
@@ -110,6 +111,8 @@ SIM_COLUMNS = (  # the sim suites' tables
     ("jerk RMS [rad/s³] (median)", ("jerk_rms_median",), fmt_sci),
     ("compute per period (median)", ("step_time_p50_s_median",), fmt_time),
     ("compute per period p99 (median)", ("step_time_p99_s_median",), fmt_time),
+    ("deadline misses (median)", ("deadline_misses_median",), fmt_plain),
+    ("unstable episodes", ("unstable",), fmt_plain),
 )
 
 
