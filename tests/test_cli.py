@@ -100,7 +100,7 @@ BAD = [
      "unknown robot 'pandda'; known: gen3, iiwa14, iiwa7, panda, planar2, planar3, scara, ur5e, ur5e-rail; "
      "did you mean 'panda'?"),
     (["run", "--suites", "reach"],
-     "unknown suite 'reach'; known: near-singular, reachable, sim-path, sim-reach, sim-singular, trajectory, "
+     "unknown suite 'reach'; known: near-singular, reachable, sim-path, sim-reach, sim-servo, sim-singular, trajectory, "
      "unreachable; did you mean 'sim-reach'?"),
     (["run", "--n", "0"], "argument --n: must be a positive integer, got '0'"),
     (["run", "--n", "-5"], "argument --n: must be a positive integer, got '-5'"),

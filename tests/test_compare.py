@@ -298,7 +298,7 @@ def test_bad_input_exits_2_with_one_line_naming_the_problem(tmp_path, capsys, ca
 def test_summary_columns_are_those_of_design_md():
     """The columns compare insists on are DESIGN.md's list, in order (with the pose-only rate and the
     unreachable suite's excess error besides; the analytic ground truth's branches and the solution-set
-    metrics come with it), then the median and p95 of each sim column."""
+    metrics come with it), then the median and p95 of each sim column, then the unstable episodes."""
     assert SUMMARY_COLUMNS == (
         "robot", "solver", "family", "suite", "n", "success_rate", "success_ci_low", "success_ci_high", "pose_ok_rate",
         "iters_median", "searches_median", "time_median_s", "time_p95_s", "time_fail_median_s", "time_norm_median",
@@ -306,8 +306,9 @@ def test_summary_columns_are_those_of_design_md():
         "rot_err_p99", "max_dq_norm_p95", "max_dq_raw_p95", "limit_violations", "branches", "solutions_median",
         "wrong_rate", "missing_rate",
         *(f"{c}_{s}" for c in ("sim_time_s", "steps", "track_err_max", "track_err_rms", "qd_demand_peak", "qd_peak",
-                               "vel_limit_hits", "jerk_rms", "flips", "step_time_p50_s", "step_time_p99_s")
-          for s in ("median", "p95")))
+                               "vel_limit_hits", "jerk_rms", "flips", "step_time_p50_s", "step_time_p99_s",
+                               "deadline_misses", "track_err_cmd_max", "track_err_cmd_rms")
+          for s in ("median", "p95")), "unstable")
 
 
 def test_empty_cells_read_as_missing_values(tmp_path):

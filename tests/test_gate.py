@@ -136,7 +136,7 @@ def test_an_empty_measured_value_fails(tmp_path, capsys):
     ('[[rule]]\nsolver = "dsl"\nsuccess_rate = ">= 0.9"\n',
      "unknown solver 'dsl' in rule 1 of {rules}; known: {solvers}; did you mean 'dls'?"),
     ('[[rule]]\nsuite = "reachble"\nsuccess_rate = ">= 0.9"\n',
-     "unknown suite 'reachble' in rule 1 of {rules}; known: near-singular, reachable, sim-path, sim-reach, sim-singular, trajectory, unreachable; "
+     "unknown suite 'reachble' in rule 1 of {rules}; known: near-singular, reachable, sim-path, sim-reach, sim-servo, sim-singular, trajectory, unreachable; "
      "did you mean 'reachable'?"),
     ('[[rule]]\nsuccess_rate = 0.9\n',
      "rule 1 of {rules}: success_rate = 0.9 must be a string like \">= 0.95\" or \"<= 1.25 * baseline\""),
@@ -160,7 +160,8 @@ def test_an_empty_measured_value_fails(tmp_path, capsys):
      "track_err_rms_median, track_err_rms_p95, qd_demand_peak_median, qd_demand_peak_p95, qd_peak_median, "
      "qd_peak_p95, vel_limit_hits_median, vel_limit_hits_p95, jerk_rms_median, jerk_rms_p95, flips_median, "
      "flips_p95, step_time_p50_s_median, step_time_p50_s_p95, step_time_p99_s_median, step_time_p99_s_p95, "
-     "time_floor_norm, time_ratio"),
+     "deadline_misses_median, deadline_misses_p95, track_err_cmd_max_median, track_err_cmd_max_p95, "
+     "track_err_cmd_rms_median, track_err_cmd_rms_p95, unstable, time_floor_norm, time_ratio"),
     ('baseline = "baselines/none"\n[[rule]]\ntime_norm_median = "<= baseline"\n',
      "baseline (rule 1 of {rules}): not a run directory: {dir}/baselines/none does not exist"),
     ('rule = 3\n', "rules {rules}: no [[rule]] tables"),

@@ -259,10 +259,10 @@ def test_a_benchmark_file_runs_its_solver_variants_and_records_them(tmp_path, ca
 
 
 @pytest.mark.parametrize("text, msg", [
-    ("protocl = 'single'", "unknown key 'protocl'; known: batch, budget_ms, executor, max_iters, n, out, "
-                           "package_path, protocol, quick, robot, robots, scheduler, searches, seed, sim, sim_n, "
-                           "solver, solvers, start, strict, suites, timeout, tol, tol_pos, tol_rot, workers; "
-                           "did you mean 'protocol'?"),
+    ("protocl = 'single'", "unknown key 'protocl'; known: batch, budget_ms, control_hz, executor, max_iters, n, "
+                           "out, package_path, protocol, quick, realtime, robot, robots, scheduler, searches, seed, "
+                           "sim, sim_n, solver, solvers, start, strict, suites, timeout, tol, tol_pos, tol_rot, "
+                           "workers; did you mean 'protocol'?"),
     ("protocol = 'fast'", "protocol: invalid choice: 'fast' (choose from 'single', 'searches', 'time')"),
     ("n = 0", "n: must be a positive integer, got '0'"),
     ("n = '5'", "n: must be a number, got '5'"),

@@ -62,7 +62,8 @@ def test_run_writes_the_files_with_exactly_the_design_columns(basic):
         "pos_err", "rot_err", "pos_err_excess", "time_s", "time_per_iter_s", "time_norm", "max_dq_norm", "max_dq_raw",
         "min_manipulability", "limit_violation", "branch", "seed_gap", "solutions", "wrong", "missing", "error",
         "sim_time_s", "steps", "track_err_max", "track_err_rms", "qd_demand_peak", "qd_peak", "vel_limit_hits",
-        "jerk_rms", "flips", "step_time_p50_s", "step_time_p99_s", "target", "q_start", "q_answer")
+        "jerk_rms", "flips", "step_time_p50_s", "step_time_p99_s", "deadline_misses", "track_err_cmd_max",
+        "track_err_cmd_rms", "target", "q_start", "q_answer")
     assert tuple(_read(out / "summary.csv")[0]) == rundir.SUMMARY_COLUMNS
     assert tuple(_read(out / "histories.csv")[0]) == rundir.HISTORY_COLUMNS
     assert tuple(_read(out / "frames.csv")[0]) == rundir.FRAME_COLUMNS

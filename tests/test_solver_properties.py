@@ -27,6 +27,7 @@ SINGULAR = {
     "ur5e": {4: 0.0},                     # wrist: axes 4 and 6 aligned
     "panda": {3: -0.0698, 5: 0.0175},     # elbow at its stretched limit, wrist near aligned
     "iiwa7": {1: 0.0, 3: 0.0, 5: 0.0},    # straight up: axes 1, 3, 5, 7 aligned
+    "iiwa14": {1: 0.0, 3: 0.0, 5: 0.0},   # the same
     "gen3": {1: 0.0, 3: 0.0, 5: 0.0},     # straight up: axes 1, 3, 5, 7 aligned
     "ur5e-rail": {5: 0.0},                # the ur5e's wrist: axes 5 and 7 aligned
     "scara": {1: 0.0},                    # stretched

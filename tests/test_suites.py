@@ -156,7 +156,7 @@ def test_bad_suite_start_and_n_raise_project_errors(loaded):
     r = loaded["panda"]
     with pytest.raises(UnknownNameError) as e:
         suites.make("reachble", r, 3)
-    assert str(e.value) == ("unknown suite 'reachble'; known: near-singular, reachable, sim-path, sim-reach, sim-singular, trajectory, "
+    assert str(e.value) == ("unknown suite 'reachble'; known: near-singular, reachable, sim-path, sim-reach, sim-servo, sim-singular, trajectory, "
                                   "unreachable; "
                             "did you mean 'reachable'?")
     with pytest.raises(UnknownNameError) as e:
