@@ -35,6 +35,7 @@ _EMPTY_HIST = np.empty((0, 3))
 _SEED_MASK = (1 << 63) - 1
 _NINFO = _lmkernel.NINFO
 _F64 = np.dtype(np.float64)
+_UNIT_STRIDE = (8,)  # a contiguous float64 vector
 
 
 def _dead_ref():
@@ -134,6 +135,8 @@ def chain_fk_jacobian(kin, Q, backend: str = "auto", shortcuts: bool = True):
 
     ``shortcuts=False`` packs the chain without the z-hinge shortcut (see :func:`pack_chain`).
     """
+    K = kernels(backend)
+    K.ready(("fk_jac_many",))
     pk = packed_for(kin) if shortcuts else pack_chain(kin.robot.chain(), kin.joint_limits, kin.task_rows,
                                                       kin.position_only, shortcuts=False)
     Q = np.ascontiguousarray(Q, dtype=float)
@@ -143,7 +146,7 @@ def chain_fk_jacobian(kin, Q, backend: str = "auto", shortcuts: bool = True):
     P = np.zeros((B, 3))
     R = np.zeros((B, 3, 3))
     J = np.zeros((B, 6, pk.dof))
-    kernels(backend).fk_jac_many(pk.MF, pk.MI, Q, P, R, J)
+    K.fk_jac_many(pk.MF, pk.MI, Q, P, R, J)
     return P, R, J
 
 
@@ -232,6 +235,8 @@ class FastLM(Solver):
     name = "lm-fast"
     family = "numerical"
     takes_starts = True
+    kernels = ("lm",)
+    batch_kernels = ("lm-batch",)
     description = ("compiled Levenberg-Marquardt (Sugihara damping, limits by active set and 2 pi wrap) with "
                    "seeded in-kernel restarts; numba, interpreted fallback")
     PARAMS = {
@@ -257,6 +262,7 @@ class FastLM(Solver):
         self._K = kernels(self.backend)
         self._AK = closed_form_kernels("python" if self._K.PURE else "auto") if self.seeded else None
         self.compiled = not self._K.PURE
+        self._ready = self._ready_batch = False  # the kernels compiled (or loaded from the cache) on first use
         cfg = np.zeros(self._K.NCFG)
         cfg[self._K.C_SEARCH_ITERS] = self.search_iters
         cfg[self._K.C_MAX_RESTARTS] = self.restarts
@@ -303,10 +309,12 @@ class FastLM(Solver):
               deadline_ns: int | None = None, starts=None) -> IKResult:
         # The whole solve is one compiled call of a few microseconds, so this wrapper is kept to what
         # the call needs: a cached chain and settings, the output arrays, and the result.
+        if not self._ready:
+            self._prepare_kernels()
         last = self._last_kin
         pk = last[1] if last[0]() is kin else self._pack(kin)
-        if type(q0) is not np.ndarray or q0.dtype is not _F64:
-            q0 = np.array(q0, dtype=float)
+        if type(q0) is not np.ndarray or q0.dtype is not _F64 or q0.strides != _UNIT_STRIDE:
+            q0 = np.array(q0, dtype=float)  # the kernel takes a contiguous float64 q0; one it only reads
         if q0.shape != (pk.dof,):
             raise InputError(f"q0 must have shape ({pk.dof},), got {np.shape(q0)}")
         cached = self._cfg_cache  # one attribute read: safe when threads share the solver
@@ -329,6 +337,16 @@ class FastLM(Solver):
         return IKResult.of(q, code == 0, it, pe, re, STATUSES[int(code)], hist[:it + 1] if record else None,
                            int(restarts))
 
+    def _prepare_kernels(self, batch: bool = False) -> None:
+        """Compile, or load from numba's cache, the kernels a solve (``batch``: solve_batch) calls, once."""
+        self._K.ready(("solve_many",) if batch else ("solve_single",))
+        if self._AK is not None:
+            self._AK.ready(("nearest_many",) if batch else ("nearest",))
+        if batch:
+            self._ready_batch = True
+        else:
+            self._ready = True
+
     def _pack(self, kin) -> Packed:
         pk = _PACKS.get(kin) or packed_for(kin)
         self._last_kin = (weakref.ref(kin), pk)
@@ -341,6 +359,8 @@ class FastLM(Solver):
         ``solve(kin, targets[b], Q0[b], ..., seed=seed + b, starts=starts[b])``, or ``seed=seed[b]`` when
         ``seed`` is (B,) integers (the harness passes each trial's own seed); ``starts`` (B, S, dof) or None.
         Returns a :class:`solvers.base.BatchResult`."""
+        if not self._ready_batch:
+            self._prepare_kernels(batch=True)
         pk = packed_for(kin)
         P, R = stack_targets(targets)
         B = P.shape[0]
@@ -390,6 +410,8 @@ class AnalyticLM(FastLM):
 
     name = "analytic+lm"
     family = "hybrid"
+    kernels = ("lm", "analytic")
+    batch_kernels = ("lm-batch", "analytic-batch")
     description = ("the closed form's solution nearest q0 (ur5e, panda, iiwa7, iiwa14) polished by lm-fast's compiled "
                    "Levenberg-Marquardt, lm-fast's searches after it")
     seeded = True
@@ -400,29 +422,22 @@ class AnalyticLM(FastLM):
 
 
 def warmup(backend: str = "auto") -> dict:
-    """Compile (or load from numba's cache) every kernel the solver uses, and time it.
+    """Compile (or load from numba's cache) every kernel of lm-fast and the closed forms, the missing ones
+    side by side in processes of their own (:func:`solvers.compiled.prepare`), then load them here; and
+    time it.
 
-    Returns {"seconds": wall time of the first calls [s], "compiled": bool, "cache_hits": int,
-    "cache_misses": int, "cache_dir": where numba keeps its cache}. Numba writes the cache next to
-    solvers/_lmkernel.py, or, where that is read-only, in the user cache directory; NUMBA_CACHE_DIR
-    overrides both.
+    Returns {"seconds": wall time [s], "compiled": bool (numba in use), "built": the kernel groups that had
+    to be compiled (none when all were cached), "cache_dir": where numba keeps its cache}. Numba writes the
+    cache next to the kernel modules, or, where that is read-only, in the user cache directory;
+    NUMBA_CACHE_DIR overrides both.
     """
-    import robots
+    from . import compiled
+
     K = kernels(backend)
-    robot = robots.load("planar2")
-    kin = robot.kinematics()
-    solver = FastLM(backend=backend)
     t0 = time.perf_counter()
-    target = Pose(kin.fk(robot.home)[0], np.eye(3))
-    solver.solve(kin, target, robot.home, seed=0)
-    solver.solve_batch(kin, [target], robot.home[None], seed=0)
-    solver.solve(kin, target, robot.home, seed=0, starts=np.array([robot.home, robot.home]))
-    chain_fk_jacobian(kin, robot.home[None], backend)
-    seconds = time.perf_counter() - t0
-    hits = misses = 0
+    built: list[str] = []
     if not K.PURE:
-        for fn in (K.solve_single, K.solve_many, K.fk_jac_many):
-            hits += sum(fn.stats.cache_hits.values())
-            misses += sum(fn.stats.cache_misses.values())
-    return {"seconds": seconds, "compiled": not K.PURE, "cache_hits": hits, "cache_misses": misses,
+        built, _ = compiled.prepare(tuple(compiled.GROUPS))
+        compiled.ready_here(tuple(compiled.GROUPS))
+    return {"seconds": time.perf_counter() - t0, "compiled": not K.PURE, "built": built,
             "cache_dir": os.environ.get("NUMBA_CACHE_DIR") or str(Path(K.__file__).parent / "__pycache__")}
