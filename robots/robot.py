@@ -14,7 +14,7 @@ from .chain import Chain
 from .errors import InputError, ModelError, UnknownNameError
 from .files import kind_problem
 from .kinematics import Kinematics
-from .loading import compile_model
+from .loading import compile_model, file_stem
 
 MODELS = Path(__file__).resolve().parent / "models"
 
@@ -44,7 +44,9 @@ BUILTIN: dict[str, RobotSpec] = {
         RobotSpec("planar3", "planar3.xml", PLANAR_ROWS, "3-link planar arm (1.0, 0.8, 0.6 m), redundant for position"),
         RobotSpec("ur5e", "ur5e.xml", POSE_ROWS, "Universal Robots UR5e, UR's DH parameters"),
         RobotSpec("panda", "panda.xml", POSE_ROWS, "Franka Emika Panda, official kinematics and limits"),
-        RobotSpec("iiwa7", "iiwa7.xml", POSE_ROWS, "KUKA LBR iiwa 7 R800, kinematics of pybullet_data's model"),
+        RobotSpec("iiwa7", "iiwa7.xml", POSE_ROWS, "KUKA LBR iiwa 7 R800, KUKA's published lengths (0.34, 0.40, 0.40 m)"),
+        RobotSpec("iiwa14", "iiwa14.xml", POSE_ROWS,
+                  "KUKA LBR iiwa 14 R820 (0.36, 0.42, 0.40 m), kinematics of pybullet_data's model"),
         RobotSpec("gen3", "gen3.xml", POSE_ROWS,
                   "Kinova Gen3 7-DoF, DH of Kinova's user guide, joints 1, 3, 5, 7 continuous"),
         RobotSpec("ur5e-rail", "ur5e-rail.xml", POSE_ROWS, "UR5e on a 1 m linear rail: 7 joints, the first prismatic"),
@@ -464,4 +466,4 @@ def load(name_or_path: str | os.PathLike, ee_site: str = "ee", task_rows=None, *
         raise ModelError(f"robot model file not found: {text}")
     if why:  # a FIFO (which would block the loader for ever), a link to /dev/zero, a link loop
         raise ModelError(f"robot model file {text} {why}")
-    return Robot(path.stem, path, ee_site, task_rows, f"user model {path.name}", **opts)
+    return Robot(file_stem(path), path, ee_site, task_rows, f"user model {path.name}", **opts)

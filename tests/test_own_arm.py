@@ -111,7 +111,7 @@ def test_robot_labels_are_unique_and_stable(tmp_path):
 
 def test_a_robot_path_that_does_not_load_is_one_line_and_writes_nothing(tmp_path, capsys):
     arm = my_arm(tmp_path)
-    for spec, msg in ((f"{arm}:nope", f"unknown ee_site 'nope' in {arm}; known: tip"),
+    for spec, msg in ((f"{arm}:nope", f"unknown ee_site 'nope' in {arm}; known: base, link1, link2, tip"),
                       (str(tmp_path / "gone.urdf:tool0"), f"robot model file not found: {tmp_path / 'gone.urdf'}")):
         code, _, err = ikbench("run", "--robots", spec, "--solvers", "dls", "--out", tmp_path / "o", capsys=capsys)
         assert (code, err) == (2, f"ikbench: error: {msg}\n")
@@ -259,10 +259,10 @@ def test_a_benchmark_file_runs_its_solver_variants_and_records_them(tmp_path, ca
 
 
 @pytest.mark.parametrize("text, msg", [
-    ("protocl = 'single'", "unknown key 'protocl'; known: batch, budget_ms, executor, max_iters, n, out, "
-                           "package_path, protocol, quick, robot, robots, scheduler, searches, seed, sim, sim_n, "
-                           "solver, solvers, start, strict, suites, timeout, tol, tol_pos, tol_rot, workers; "
-                           "did you mean 'protocol'?"),
+    ("protocl = 'single'", "unknown key 'protocl'; known: batch, budget_ms, control_hz, executor, max_iters, n, "
+                           "out, package_path, protocol, quick, realtime, robot, robots, scheduler, searches, seed, "
+                           "sim, sim_n, solver, solvers, start, strict, suites, timeout, tol, tol_pos, tol_rot, "
+                           "workers; did you mean 'protocol'?"),
     ("protocol = 'fast'", "protocol: invalid choice: 'fast' (choose from 'single', 'searches', 'time')"),
     ("n = 0", "n: must be a positive integer, got '0'"),
     ("n = '5'", "n: must be a number, got '5'"),

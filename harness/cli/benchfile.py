@@ -107,6 +107,7 @@ OPTIONS = {
     "scheduler": ("scheduler", _nonempty("an address such as tcp://host:8786")),
     "package_path": ("package_path", _names),
     "sim": ("sim", _choice(config.SIM_MODES)), "sim_n": ("sim_n", _typed(bounded_int(config.MAX_N))),
+    "control_hz": ("control_hz", _typed(bounded_float(config.MAX_CONTROL_HZ, " Hz"))), "realtime": ("realtime", _bool),
 }
 TABLES = ("robot", "solver")
 MAX_BYTES = 1 << 20  # [bytes] the largest benchmark file: a file of runs of a thousand robots is a tenth of it

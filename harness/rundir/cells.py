@@ -126,7 +126,7 @@ ERR = Cell("float", lo=0, nonfinite=True)  # an error that may be NaN (a sim epi
 TIME = Cell("float", lo=0)  # [s] finite and >= 0
 DIAG = Cell("float", lo=0, nonfinite=True)  # a diagnostic of a step that can diverge
 POINT_STATUSES = tuple(solvers.STATUSES) + ("over_budget",)  # over_budget: the time protocol's late answer
-ROW_STATUSES = POINT_STATUSES + ("max_steps", "tracked", "off_band")  # the last three: sim episodes
+ROW_STATUSES = POINT_STATUSES + ("max_steps", "tracked", "off_band", "unstable")  # the last four: sim episodes
 
 TRIAL_CELLS: dict[str, Cell] = {
     "robot": NAME, "solver": NAME, "suite": NAME, "trial": INDEX, "seed": INDEX,
@@ -145,6 +145,8 @@ TRIAL_CELLS: dict[str, Cell] = {
     "qd_peak": Cell("float", lo=0, nonfinite=True, sim=True), "vel_limit_hits": Cell("int", lo=0, sim=True),
     "jerk_rms": Cell("float", lo=0, nonfinite=True, sim=True), "flips": Cell("int", lo=0, sim=True),
     "step_time_p50_s": Cell("float", lo=0, sim=True), "step_time_p99_s": Cell("float", lo=0, sim=True),
+    "deadline_misses": Cell("int", lo=0, sim=True), "track_err_cmd_max": Cell("float", lo=0, nonfinite=True, sim=True),
+    "track_err_cmd_rms": Cell("float", lo=0, nonfinite=True, sim=True),
     # what a trial was given and answered: the target pose p (3) then R (9) per frame, the start, the answer
     "target": Cell("floats", per=12), "q_start": Cell("floats"), "q_answer": Cell("floats"),
 }
@@ -158,6 +160,7 @@ FRAME_CELLS: dict[str, Cell] = {
     "robot": NAME, "solver": NAME, "suite": NAME, "trial": INDEX, "frame": INDEX,
     "pos_err": DIAG, "rot_err": DIAG, "dq_norm": DIAG, "manipulability": DIAG, "branch": Cell("int", lo=0, hi=7),
     "t_s": Cell("float", lo=0), "qd_demand": DIAG, "qd": DIAG, "clipped": Cell("bool"), "step_time_s": TIME,
+    "cmd_pos_err": DIAG, "deadline_miss": Cell("bool"),
 }
 
 RATE = Cell("float", lo=0, hi=1, empty=True)
@@ -170,7 +173,7 @@ SUMMARY_CELLS: dict[str, Cell] = {
     "pos_err_p99": STAT, "pos_err_excess_median": Cell("float", nonfinite=True), "rot_err_median": STAT,
     "rot_err_p95": STAT, "rot_err_p99": STAT, "max_dq_norm_p95": STAT, "max_dq_raw_p95": STAT,
     "limit_violations": Cell("int", lo=0), "branches": Cell("int", lo=0, hi=8), "solutions_median": STAT,
-    "wrong_rate": RATE, "missing_rate": RATE,
+    "wrong_rate": RATE, "missing_rate": RATE, "unstable": Cell("int", lo=0),
     **{c: STAT for c in SUMMARY_COLUMNS if c.startswith(tuple(f"{x}_" for x in SIM_COLUMNS))},
 }
 
@@ -220,9 +223,9 @@ class RowContext:
     @property
     def statuses(self) -> tuple[str, ...]:
         if suites.is_timed_path(self.suite):
-            return ("tracked", "off_band", "singular", "error")
+            return ("tracked", "off_band", "singular", "unstable", "error")
         if self.sim:
-            return ("converged", "max_steps", "singular", "error")
+            return ("converged", "max_steps", "singular", "unstable", "error")
         return POINT_STATUSES
 
 
