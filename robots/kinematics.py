@@ -49,6 +49,21 @@ class Kinematics:
         self._jacr = self._jac[3:]
         self._xpos = self.data.site_xpos[self._site]
         self._xmat = self.data.site_xmat[self._site]
+        self._collision = None
+
+    @property
+    def collision(self):
+        """The collision model a collision-aware solver checks with (:class:`robots.collision.CollisionModel`,
+        with an MjData of its own): the robot's own, made on first use, unless one was set (the harness
+        sets the scene's for a scene suite). ``collision.active`` is False for a robot without collision
+        geometry."""
+        if self._collision is None:
+            self._collision = self.robot.collision_model().copy()
+        return self._collision
+
+    @collision.setter
+    def collision(self, model) -> None:
+        self._collision = model
 
     def _set(self, q) -> None:
         self.data.qpos[self._qsel] = q

@@ -109,15 +109,16 @@ def _urdf_velocities(root) -> dict[str, float]:
     return out
 
 
-def _with_visuals(root) -> str:
-    """The URDF text with a ``<mujoco><compiler discardvisual="false"/>`` so MuJoCo keeps its visuals."""
+def _with_visuals(root, visual: bool = True) -> str:
+    """The URDF text with a ``<mujoco><compiler discardvisual="false"/>`` so MuJoCo keeps its visuals
+    (``visual=False``: ``discardvisual="true"``, its ``<collision>`` elements alone), mesh paths kept."""
     ext = root.find("mujoco")
     if ext is None:
         ext = ET.SubElement(root, "mujoco")
     comp = ext.find("compiler")
     if comp is None:
         comp = ET.SubElement(ext, "compiler")
-    comp.set("discardvisual", "false")
+    comp.set("discardvisual", "false" if visual else "true")
     comp.set("strippath", "false")
     return ET.tostring(root, encoding="unicode")
 
@@ -417,7 +418,7 @@ def _lock_off_chain(spec: mujoco.MjSpec, site_body, path: Path, notes: list[str]
 
 
 def compile_model(path: Path, ee_site: str, geometry: bool | None = None, package_path=None,
-                  lock=None) -> Compiled:
+                  lock=None, visual: bool = True) -> Compiled:
     """Read, adjust (see the module docstring) and compile an MJCF or URDF file.
 
     Args:
@@ -427,6 +428,8 @@ def compile_model(path: Path, ee_site: str, geometry: bool | None = None, packag
         package_path: where ``package://`` meshes are looked up (with ``geometry=True``).
         lock: joints to lock besides those off the chain: names (each locked by the same rule), or a
             mapping joint name -> value [rad or m].
+        visual: with ``geometry``, a URDF keeps its ``<visual>`` elements too (False: its ``<collision>``
+            elements alone, the collision geometry of :meth:`robots.Robot.collision_spec`).
 
     Raises:
         UnknownNameError: no site (or, in a URDF, link) named ``ee_site``; a joint to lock that the
@@ -445,7 +448,7 @@ def compile_model(path: Path, ee_site: str, geometry: bool | None = None, packag
     if geometry is None:
         geometry = not urdf
     if urdf and geometry and root is not None:
-        spec = mujoco.MjSpec.from_string(_with_visuals(root))
+        spec = mujoco.MjSpec.from_string(_with_visuals(root, visual))
         spec.modelfiledir = str(path.parent)
     if not geometry:
         _drop_geometry(spec, notes, "URDF" if urdf else "MJCF")

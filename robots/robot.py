@@ -151,8 +151,14 @@ class Robot:
 
     def __init__(self, name: str, path: Path, ee_site: str = "ee", task_rows=None, description: str = "",
                  *, position_only: bool | None = None, geometry: bool | None = None, package_path=None,
-                 file_rows: tuple[int, ...] | None = None, home=None, lock=None):
+                 file_rows: tuple[int, ...] | None = None, home=None, lock=None, srdf=None):
         home_override = home
+        self.srdf = None if srdf is None else Path(srdf)
+        if self.srdf is not None and not self.srdf.is_file():
+            raise ModelError(f"SRDF file not found: {srdf}")
+        self._geometry, self._package_path = geometry, package_path
+        self._collision_models: dict = {}
+        self._collision_spec = None
         self.name = name
         self.path = Path(path)
         self.ee_site = ee_site
@@ -383,6 +389,61 @@ class Robot:
         dropped as loaded): its compiled model has the joints, bodies and order of ``model``."""
         return self._spec.copy()
 
+    @property
+    def builtin(self) -> bool:
+        """One of the built-in arms' model files."""
+        return self.path.parent == MODELS and self.path.name in {s.file for s in BUILTIN.values()}
+
+    def collision_spec(self) -> tuple[mujoco.MjSpec | None, list[str]]:
+        """(the ``mujoco.MjSpec`` of the robot's collision geometry, or None without any; notes).
+
+        An MJCF's own geoms (those whose contype or conaffinity is nonzero collide: see
+        :mod:`robots.collision`); a URDF's ``<collision>`` elements, compiled with their meshes (its
+        ``<visual>`` dropped) and the same joints locked, whatever ``geometry`` the robot was loaded with.
+        """
+        if self._collision_spec is not None:
+            return self._collision_spec
+        notes: list[str] = []
+        spec = None
+        if self.path.suffix.lower() == ".urdf":
+            try:
+                compiled = compile_model(self.path, self.ee_site, True, self._package_path, dict(self.locked),
+                                         visual=False)
+                spec = compiled.spec
+                notes += [n for n in compiled.notes if "mesh" in n]
+            except (ModelError, UnknownNameError) as e:
+                notes.append(f"no collision model: its <collision> geometry cannot be loaded ({e})")
+        elif self._geometry is False:
+            notes.append("no collision model: loaded without geometry (geometry=False)")
+        else:
+            spec = self.spec()
+        if spec is not None:
+            n = sum(1 for g in spec.geoms if g.contype or g.conaffinity)
+            if n == 0:
+                notes.append("no collision geometry (no geom with a nonzero contype or conaffinity, no URDF "
+                             "<collision>): collisions are not checked and the collision columns stay empty")
+                spec = None
+            else:
+                src = "<collision> elements" if self.path.suffix.lower() == ".urdf" else "collision geoms"
+                notes.append(f"collision model: the {n} {src} of {self.path.name}")
+        self._collision_spec = (spec, notes)
+        return self._collision_spec
+
+    def collision_model(self, scene=None):
+        """The :class:`robots.collision.CollisionModel` of the robot (and of ``scene``, a
+        :class:`robots.collision.Scene`), made once per scene. Pairs are excluded by the model's own
+        ``<contact><exclude>``, the robot's SRDF (``srdf=``), and, for a user's model without an SRDF,
+        the pairs in collision at home."""
+        cm = self._collision_models.get(scene)
+        if cm is None:
+            from .collision import CollisionModel
+
+            spec, notes = self.collision_spec()
+            cm = CollisionModel(self, spec, scene, self.srdf, notes,
+                                exclude_home=not self.builtin and self.srdf is None)
+            self._collision_models[scene] = cm
+        return cm
+
     def kinematics(self) -> Kinematics:
         """A new MuJoCo-backed kinematics object (one MjData of its own)."""
         return Kinematics(self)
@@ -407,7 +468,7 @@ class Robot:
 
 def load(name_or_path: str | os.PathLike, ee_site: str = "ee", task_rows=None, *,
          position_only: bool | None = None, geometry: bool | None = None, package_path=None,
-         home=None, lock=None) -> Robot:
+         home=None, lock=None, srdf=None) -> Robot:
     """Load a built-in robot by name, or any MJCF or URDF file by path.
 
     What loading changed or assumed is in ``robot.notes`` (see :mod:`robots.loading`); nothing is
@@ -429,6 +490,8 @@ def load(name_or_path: str | os.PathLike, ee_site: str = "ee", task_rows=None, *
             value (the other joints keep theirs); inside the joint limits.
         lock: joints to lock besides those off the end effector's chain: names (each locked at its
             keyframe value, else its reference, as off-chain joints are), or a mapping name -> value.
+        srdf: an SRDF file whose ``<disable_collisions>`` pairs the collision model does not check
+            (:meth:`Robot.collision_model`).
 
     Raises:
         InputError: ``name_or_path`` is neither a string nor a path; ``task_rows`` are not distinct
@@ -447,7 +510,8 @@ def load(name_or_path: str | os.PathLike, ee_site: str = "ee", task_rows=None, *
     text = os.fspath(name_or_path)
     if isinstance(text, bytes):
         text = os.fsdecode(text)
-    opts = dict(position_only=position_only, geometry=geometry, package_path=package_path, home=home, lock=lock)
+    opts = dict(position_only=position_only, geometry=geometry, package_path=package_path, home=home, lock=lock,
+                srdf=srdf)
     if isinstance(text, str) and text in BUILTIN:  # also Path("panda"), which is no file name either
         spec = BUILTIN[text]
         return Robot(spec.name, MODELS / spec.file, ee_site, task_rows, spec.description,

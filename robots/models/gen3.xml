@@ -11,13 +11,20 @@
      unlimited, so the robot gives them (-pi, pi). Velocity limits: Kinova's maximum joint speeds
      (79.64 deg/s large actuators, 69.99 deg/s small). Masses: Kinova's link masses; inertias of solid cylinders.
      End effector: site "ee" at the tool interface, DH frame 7.
-     Home: an elbow-bent pose (Kinova's own Home puts joint 3 at 180 deg, the end of the (-pi, pi) range). -->
+     Home: an elbow-bent pose (Kinova's own Home puts joint 3 at 180 deg, the end of the (-pi, pi) range).
+     Geometry: collision capsules along the DH axes, 90 mm across for the large actuators' links and 70 mm
+     for the wrist's (Kinova's actuator housings), a 80 mm sphere at joint 6, the base a cylinder. The pairs
+     that are never in collision in 20,000 configurations inside the limits, or almost always (the short
+     links between two actuators), are excluded below (robots.collision.sample_pairs).
+     ikbench checks collisions with its own distance query; the simulation computes no contact forces. -->
 <mujoco model="gen3">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.002" gravity="0 0 -9.81"/>
+  <option timestep="0.002" gravity="0 0 -9.81">
+    <flag contact="disable"/>
+  </option>
   <default>
     <joint type="hinge" axis="0 0 1" damping="3.0" armature="0.1"/>
-    <geom type="capsule" size="0.045" rgba="0.75 0.77 0.8 1" contype="0" conaffinity="0" mass="0"/>
+    <geom type="capsule" size="0.045" rgba="0.75 0.77 0.8 1" contype="1" conaffinity="1" mass="0"/>
     <position kp="1000" kv="60"/>
     <default class="wrist">
       <joint damping="1.0" armature="0.05"/>
@@ -67,6 +74,23 @@
       </body>
     </body>
   </worldbody>
+  <contact>
+    <!-- Never in collision within the limits (robots.collision.sample_pairs, 20,000 configurations) -->
+    <exclude body1="forearm_link" body2="bracelet_link"/>
+    <exclude body1="forearm_link" body2="spherical_wrist_2_link"/>
+    <exclude body1="half_arm_1_link" body2="forearm_link"/>
+    <exclude body1="half_arm_1_link" body2="spherical_wrist_1_link"/>
+    <exclude body1="half_arm_1_link" body2="spherical_wrist_2_link"/>
+    <exclude body1="half_arm_2_link" body2="spherical_wrist_2_link"/>
+    <exclude body1="shoulder_link" body2="forearm_link"/>
+    <exclude body1="world" body2="forearm_link"/>
+    <exclude body1="world" body2="half_arm_1_link"/>
+    <exclude body1="world" body2="half_arm_2_link"/>
+    <!-- Almost always in collision: links that meet at a joint through a short link between them -->
+    <exclude body1="half_arm_2_link" body2="spherical_wrist_1_link"/>
+    <exclude body1="shoulder_link" body2="half_arm_2_link"/>
+    <exclude body1="spherical_wrist_1_link" body2="bracelet_link"/>
+  </contact>
   <actuator>
     <position name="joint_1" joint="joint_1" ctrlrange="-3.14159265358979 3.14159265358979"/>
     <position name="joint_2" joint="joint_2" ctrlrange="-2.2497294058206907 2.2497294058206907"/>

@@ -5,13 +5,18 @@
      top at stroke 0, velocity limits, masses and inertias (solid links).
      Joints 1, 2 and 4 turn about world z, joint 3 slides along -z: the tool stays vertical, so the task is
      position and yaw, the Jacobian rows (0, 1, 2, 5) (custom numeric "task_rows").
-     End effector: site "ee" at the tool tip, its z axis pointing down. -->
+     End effector: site "ee" at the tool tip, its z axis pointing down.
+     Geometry: the column, the arms, the quill and the tool as capsules and cylinders (collision geometry
+     too); arm 2 can never meet the column within the limits.
+     ikbench checks collisions with its own distance query; the simulation computes no contact forces. -->
 <mujoco model="scara">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.002" gravity="0 0 -9.81"/>
+  <option timestep="0.002" gravity="0 0 -9.81">
+    <flag contact="disable"/>
+  </option>
   <default>
     <joint type="hinge" axis="0 0 1" damping="3.0" armature="0.05"/>
-    <geom type="capsule" size="0.04" rgba="0.9 0.9 0.92 1" contype="0" conaffinity="0" mass="0"/>
+    <geom type="capsule" size="0.04" rgba="0.9 0.9 0.92 1" contype="1" conaffinity="1" mass="0"/>
     <position kp="800" kv="50"/>
     <default class="quill">
       <joint type="slide" axis="0 0 -1" damping="20" armature="0.5"/>
@@ -47,6 +52,15 @@
       </body>
     </body>
   </worldbody>
+  <contact>
+    <!-- Never in collision within the limits (robots.collision.sample_pairs, 20,000 configurations) -->
+    <exclude body1="arm1" body2="quill"/>
+    <exclude body1="arm1" body2="tool"/>
+    <exclude body1="arm2" body2="tool"/>
+    <exclude body1="world" body2="arm2"/>
+    <exclude body1="world" body2="quill"/>
+    <exclude body1="world" body2="tool"/>
+  </contact>
   <actuator>
     <position name="joint1" joint="joint1" ctrlrange="-2.303834612632515 2.303834612632515"/>
     <position name="joint2" joint="joint2" ctrlrange="-2.6179938779914944 2.6179938779914944"/>

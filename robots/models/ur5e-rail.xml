@@ -2,13 +2,18 @@
      Rail: a slide along world x, 0 to 1 m; the carriage frame (the UR5e base frame) is 0.05 m above the world origin.
      Arm: the built-in ur5e (UR's published DH parameters, limits and masses; see ur5e.xml), unchanged.
      Carriage: 15 kg (this project's choice), velocity limit 1 m/s.
-     End effector: site "ee" at the UR5e's tool flange. -->
+     End effector: site "ee" at the UR5e's tool flange.
+     Geometry: the UR5e's collision capsules (see ur5e.xml), the rail and the carriage as boxes. The pairs
+     that are never in collision in 20,000 configurations inside the limits are excluded below.
+     ikbench checks collisions with its own distance query; the simulation computes no contact forces. -->
 <mujoco model="ur5e-rail">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.002" gravity="0 0 -9.81"/>
+  <option timestep="0.002" gravity="0 0 -9.81">
+    <flag contact="disable"/>
+  </option>
   <default>
     <joint type="hinge" axis="0 0 1" damping="5.0" armature="0.1"/>
-    <geom type="capsule" size="0.045" rgba="0.65 0.7 0.75 1" contype="0" conaffinity="0" mass="0"/>
+    <geom type="capsule" size="0.045" rgba="0.65 0.7 0.75 1" contype="1" conaffinity="1" mass="0"/>
     <position kp="2000" kv="100"/>
     <default class="rail">
       <joint type="slide" axis="1 0 0" range="0 1" damping="50" armature="1"/>
@@ -33,27 +38,29 @@
       <body name="shoulder_link" pos="0 0 0">
         <inertial pos="0 -0.02561 0.1625" mass="3.761" diaginertia="0.0103 0.0103 0.0067"/>
         <joint name="shoulder_pan" range="-6.28318530717959 6.28318530717959"/>
-        <geom fromto="0 0 0.04 0 0 0.1625"/>
+        <geom name="shoulder" fromto="0 0 0.09 0 0 0.1625" size="0.06"/>
         <body name="upper_arm_link" pos="0 0 0.1625" quat="0.7071067811865476 0.7071067811865476 0 0">
           <inertial pos="-0.2125 0 0.138" mass="8.058" diaginertia="0.0151 0.1337 0.1337"/>
           <joint name="shoulder_lift" range="-6.28318530717959 6.28318530717959"/>
-          <geom fromto="0 0 0 -0.425 0 0"/>
+          <geom name="shoulder_lift" fromto="0 0 0.06 0 0 0.18" size="0.06"/>
+          <geom name="upper_arm" fromto="-0.05 0 0.138 -0.375 0 0.138" size="0.05"/>
           <body name="forearm_link" pos="-0.425 0 0">
             <inertial pos="-0.2422 0 0.0075" mass="2.846" diaginertia="0.0041 0.0312 0.0312"/>
             <joint name="elbow" range="-3.14159265358979 3.14159265358979"/>
-            <geom fromto="0 0 0 -0.3922 0 0" size="0.038"/>
+            <geom name="elbow" fromto="0 0 -0.02 0 0 0.13" size="0.055"/>
+            <geom name="forearm" fromto="-0.05 0 0.007 -0.35 0 0.007" size="0.038"/>
             <body name="wrist_1_link" pos="-0.3922 0 0" childclass="wrist">
               <inertial pos="0 -0.01634 -0.0018" mass="1.37" diaginertia="0.0021 0.0020 0.0013"/>
               <joint name="wrist_1"  range="-6.28318530717959 6.28318530717959"/>
-              <geom fromto="0 0 0 0 0 0.1333"/>
+              <geom name="wrist_1" fromto="0 0 0 0 0 0.09" size="0.045"/>
               <body name="wrist_2_link" pos="0 0 0.1333" quat="0.7071067811865476 0.7071067811865476 0 0">
                 <inertial pos="0 0.01634 -0.0018" mass="1.3" diaginertia="0.0020 0.0019 0.0012"/>
                 <joint name="wrist_2" range="-6.28318530717959 6.28318530717959"/>
-                <geom fromto="0 0 0 0 0 0.0997"/>
+                <geom name="wrist_2" fromto="0 0 0 0 0 0.07" size="0.045"/>
                 <body name="wrist_3_link" pos="0 0 0.0997" quat="0.7071067811865476 -0.7071067811865476 0 0">
                   <inertial pos="0 0 -0.001159" mass="0.365" diaginertia="0.0002 0.0002 0.0002"/>
                   <joint name="wrist_3" range="-6.28318530717959 6.28318530717959"/>
-                  <geom fromto="0 0 0 0 0 0.0996" size="0.03" rgba="0.3 0.3 0.35 1"/>
+                  <geom name="wrist_3" fromto="0 0 -0.02 0 0 0.08" size="0.04" rgba="0.3 0.3 0.35 1"/>
                   <site name="ee" pos="0 0 0.0996" size="0.015" rgba="1 0 0 1"/>
                 </body>
               </body>
@@ -63,6 +70,13 @@
       </body>
     </body>
   </worldbody>
+  <contact>
+    <!-- Never in collision within the limits (robots.collision.sample_pairs, 20,000 configurations) -->
+    <exclude body1="forearm_link" body2="wrist_2_link"/>
+    <exclude body1="shoulder_link" body2="wrist_2_link"/>
+    <exclude body1="world" body2="shoulder_link"/>
+    <exclude body1="wrist_1_link" body2="wrist_3_link"/>
+  </contact>
   <actuator>
     <position name="rail" joint="rail" class="rail" ctrlrange="0 1"/>
     <position name="shoulder_pan" joint="shoulder_pan" ctrlrange="-6.28318530717959 6.28318530717959"/>
