@@ -248,12 +248,18 @@ class FastLM(Solver):
                           "largest |dq| per iteration [rad]"),
         "closest": Param(False, lambda x: isinstance(x, bool), "True or False",
                          "search on after a success and return the converged q nearest q0"),
+        "collision_free": Param(False, lambda x: isinstance(x, bool), "True or False",
+                                "a converged answer in collision (kin.collision) is a failed search: the next "
+                                "search starts"),
         "backend": Param("auto", one_of(*BACKENDS), " or ".join(BACKENDS),
                          "kernels: auto (numba when available), numba, or python (interpreted fallback)"),
     }
     seeded = False  # analytic+lm: the first search starts at the closed form's solution nearest q0
 
     def validate(self) -> None:
+        if self.collision_free and self.closest:
+            raise InputError(f"solver {self.name!r}: collision_free=True with closest=True is not supported "
+                             "(give one of them)")
         self._K = kernels(self.backend)
         self._AK = closed_form_kernels("python" if self._K.PURE else "auto") if self.seeded else None
         self.compiled = not self._K.PURE
@@ -326,8 +332,71 @@ class FastLM(Solver):
             raise InputError(f"q0 must be finite, got {q0.tolist()}" if code == -1 else
                              "starts must be (S, dof) finite numbers; a row has a value that is not finite")
         it = int(it)
+        if code == 0 and self.collision_free and kin.collision.active and kin.collision.collides(q):
+            return self._search_on(kin, pk, target, q0, S, seed, deadline_ns, max_iters, cfg, q, it, pe, re,
+                                   int(restarts), hist[:it] if record else None)
         return IKResult.of(q, code == 0, it, pe, re, STATUSES[int(code)], hist[:it + 1] if record else None,
                            int(restarts))
+
+    def _search_on(self, kin, pk, target, q0, S, seed, deadline_ns, max_iters, cfg, q, it, pe, re, restarts,
+                   hist):
+        """``collision_free``: the solve's search ``restarts`` converged to q in collision. The searches after
+        it run as the one compiled call would have run them (the same starts, the rest of the iterations and
+        restarts, so the stall rule applies where it did), one call per stretch between converged answers,
+        until one converges free of collisions or the budget runs out. The collision check is the solver's
+        own work, inside its solve (and so inside the harness's timed call, as every solver's own work is).
+        Returns the free answer, else the first colliding converged one (success False)."""
+        K, cm, dof = self._K, kin.collision, pk.dof
+        lo, hi = kin.joint_limits[:, 0], kin.joint_limits[:, 1]
+        seed63 = seed & _SEED_MASK if type(seed) is int else _seed63(seed)
+        deadline = 0.0 if deadline_ns is None else _deadline(deadline_ns)
+        fallback = (q.copy(), pe, re)
+        hists = [] if hist is None else [hist]
+        total, collided, status = it, 1, "max_iters"
+        k = restarts + 1  # the next search
+        info = np.empty(_NINFO)
+        while k <= self.restarts and total < max_iters:
+            if deadline and time.perf_counter_ns() > deadline:
+                status = "timeout"
+                break
+            if k < S.shape[0]:
+                start, S2 = np.clip(S[k], lo, hi), S[k:]
+            else:  # past the caller's starts: a restart as the kernel draws them, from (seed, k)
+                u = np.random.default_rng([seed63, k]).random(dof)
+                mg = 0.0 if k % 4 == 0 else _lmkernel.RESTART_MARGIN
+                start, S2 = lo + (hi - lo) * (mg + (1.0 - 2.0 * mg) * u), _starts(None, dof)
+            cfg2 = cfg.copy()
+            cfg2[K.C_MAX_ITERS] = max_iters - total
+            cfg2[K.C_MAX_RESTARTS] = self.restarts - k
+            h2 = np.empty((max_iters - total + 1, 3)) if hist is not None else _EMPTY_HIST
+            q2 = np.empty(dof)
+            K.solve_single(pk.MF, pk.MI, target.p, target.R, q0, start, S2, cfg2,
+                           int(np.random.default_rng([seed63, k, 2]).integers(0, 2**62)), deadline, q2, info, h2)
+            code, it2, pe2, re2, r2 = info.tolist()
+            it2 = int(it2)
+            total += it2
+            if hist is not None:
+                hists.append(h2[:it2 + 1])
+            done = k + int(r2)  # the last search of this call
+            if code == 0 and not cm.collides(q2):
+                return IKResult.of(q2, True, total, pe2, re2, "converged",
+                                   np.concatenate(hists) if hist is not None else None, done)
+            if code != 0:
+                status = STATUSES[int(code)]
+                k = done + 1
+                break
+            collided += 1
+            if hist is not None:
+                hists[-1] = hists[-1][:-1]
+            k = done + 1
+        if hist is not None and len(hists) == 1:
+            hists.append(np.array([[fallback[1], fallback[2], 0.0]]))  # the kept answer's row
+        q_out, pe_out, re_out = fallback
+        r = IKResult(q=q_out, success=False, iterations=total, pos_err=pe_out, rot_err=re_out, status=status,
+                     history=np.concatenate(hists) if hist is not None else None, restarts=min(k, self.restarts + 1) - 1,
+                     message=f"{collided} converged answer(s) in collision, none free of it within the budget; the "
+                             "first is kept")
+        return r
 
     def _pack(self, kin) -> Packed:
         pk = _PACKS.get(kin) or packed_for(kin)
@@ -369,6 +438,14 @@ class FastLM(Solver):
             first[none] = Q0[none]
         self._K.solve_many(pk.MF, pk.MI, P, R, Q0, first, S, cfg,
                            0.0 if deadline_ns is None else _deadline(deadline_ns), seeds, Q, info)
+        if self.collision_free and kin.collision.active:  # answers in collision search on, one by one
+            for b in np.flatnonzero(info[:, 0] == 0):
+                if kin.collision.collides(Q[b]):
+                    res = self._search_on(kin, pk, Pose(P[b], R[b]), Q0[b], S[b], int(seeds[b]), deadline_ns,
+                                          max_iters, cfg, Q[b].copy(), int(info[b, 1]), info[b, 2], info[b, 3],
+                                          int(info[b, 4]), None)
+                    Q[b] = res.q
+                    info[b] = (STATUSES.index(res.status), res.iterations, res.pos_err, res.rot_err, res.restarts)
         elapsed = (time.perf_counter_ns() - t0) * 1e-9
         codes = info[:, 0].astype(np.int64)
         status = np.asarray(STATUSES, dtype=object)[codes]

@@ -36,6 +36,16 @@ class QP(DifferentialSolver):
     turns them into a per-step bound (``dt=inf`` drops it). Because the box contains dq = 0 and
     is convex, the shared loop's step-size scaling keeps q + dq inside the limits: the QP never
     leaves them, even with ``limits="ignore"``.
+
+    With ``avoid_collisions`` the QP also keeps every pair of the robot's collision model
+    (``kin.collision``: itself, and the scene's obstacles) apart, linearised at q: for each pair nearer than
+    ``collision_detect`` with signed distance d, normal n and witness-point Jacobians J_1, J_2,
+
+        n^T (J_2 - J_1) dq >= -gain (d - d_min)   (d > d_min),   n^T (J_2 - J_1) dq >= 0   (otherwise),
+
+    with d_min = ``collision_margin`` and gain ``collision_gain``, the velocity-damper constraint of mink's
+    ``CollisionAvoidanceLimit``. dq = 0 satisfies every row, so the QP stays feasible, and a pair already in
+    collision is never driven deeper. The distance queries are the solver's own work, inside its solve.
     """
 
     name = "qp"
@@ -45,6 +55,13 @@ class QP(DifferentialSolver):
                     "time step turning velocity limits into step bounds [s]"),
         "bias": Param(1e-5, positive, "> 0", "w_bar of the damping mu = E + w_bar"),
         "rot_weight": Param(1.0, positive, "> 0", "weight of the rotation rows in W_E [m^2/rad^2]"),
+        "avoid_collisions": Param(False, lambda x: isinstance(x, bool), "True or False",
+                                  "keep the pairs of kin.collision apart: linearised distance constraints"),
+        "collision_margin": Param(0.005, lambda x: isinstance(x, (int, float)) and not isinstance(x, bool)
+                                  and math.isfinite(x) and x >= 0, ">= 0 [m]", "d_min: the distance to keep"),
+        "collision_detect": Param(0.05, positive, "> 0 [m]", "pairs nearer than this are constrained"),
+        "collision_gain": Param(0.85, lambda x: positive(x) and x <= 1, "in (0, 1]",
+                                "fraction of the gap above d_min a step may close"),
     }
 
     def reset(self, kin, target, q0):
@@ -60,6 +77,8 @@ class QP(DifferentialSolver):
         self._bl = np.zeros(n)
         self._bu = np.zeros(n)
         self._diag = np.arange(n) * (n + 1)
+        cm = kin.collision if self.avoid_collisions else None
+        self._cm = cm if cm is not None and cm.active else None
 
     def step(self, J, e, q):
         we = self._w * e
@@ -72,6 +91,18 @@ class QP(DifferentialSolver):
         np.maximum(bl, -self._vdt, out=bl)
         np.minimum(bu, self._vdt, out=bu)
         np.minimum(bl, bu, out=bl)  # q outside its limits (limits="ignore"): move back as far as allowed
+        if self._cm is not None:
+            A, d = self._cm.constraints(q, self.collision_detect, self.collision_margin)
+            if len(d):
+                lb = np.where(d > self.collision_margin, -self.collision_gain * (d - self.collision_margin), 0.0)
+                x, _, flag, _ = daqp.solve(H, f, A, np.concatenate((bu, np.full(len(d), np.inf))),
+                                           np.concatenate((bl, lb)))
+                if flag not in _DAQP_OPTIMAL:
+                    raise SingularStep(f"daqp found no optimum with the collision constraints (exit flag {flag})")
+                x = np.array(x, dtype=float)
+                np.maximum(x, bl, out=x)
+                np.minimum(x, bu, out=x)
+                return x
         x, _, flag, _ = daqp.solve(H, f, self._A, bu, bl)
         if flag not in _DAQP_OPTIMAL:
             raise SingularStep(f"daqp found no optimum (exit flag {flag})")

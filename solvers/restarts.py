@@ -133,9 +133,15 @@ class Restarts(Solver):
                           "end as 'unreachable' after this many attempts without a better minimum"),
         "closest": Param(False, lambda x: isinstance(x, bool), "True or False",
                          "search on after a success and return the successful q nearest q0"),
+        "collision_free": Param(False, lambda x: isinstance(x, bool), "True or False",
+                                "an attempt that converged in collision (kin.collision) is a failed attempt: the "
+                                "next starts"),
     }
 
     def validate(self):
+        if self.collision_free and self.closest:
+            raise InputError(f"solver {self.name!r}: collision_free=True with closest=True is not supported "
+                             "(give one of them)")
         if self.inner == self.name:
             raise InputError(f"solver {self.name!r}: inner={self.inner!r} is invalid; valid: "
                              f"{self.PARAMS['inner'].valid}")
@@ -193,10 +199,20 @@ class Restarts(Solver):
             q_start = np.array(q0, dtype=float)
             turns = full_turn_hinges(kin)
             best_q, best_d = None, math.inf
+        cm = kin.collision if self.collision_free else None
+        if cm is not None and not cm.active:
+            cm = None
+        collided = None  # collision_free: the first attempt that converged in collision
         while True:
             sub_seed = int(rng.integers(0, 2**63 - 1))
             res = inner.solve(kin, target, qk, tol_pos, tol_rot, per_attempt, seed=sub_seed, record=record,
                               deadline_ns=dl)
+            if cm is not None and res.success and cm.collides(res.q):  # the solver's own check, inside its solve
+                if collided is None:
+                    collided = res
+                res = IKResult(q=res.q, success=False, iterations=res.iterations, pos_err=res.pos_err,
+                               rot_err=res.rot_err, status="max_iters", history=res.history, restarts=res.restarts,
+                               message="converged in collision", max_dq_raw=res.max_dq_raw, iterates=res.iterates)
             attempts += 1
             total += res.iterations
             if record and res.history is not None:
@@ -230,6 +246,15 @@ class Restarts(Solver):
             if attempts > self.count or (budget_end is not None and now > budget_end):
                 break
             qk = np.clip(starts[attempts], lo, hi) if starts is not None and attempts < len(starts) else rng.uniform(lo, hi)
+        if collided is not None and not best.success:  # the pose was met, in collision only: keep that answer
+            best = collided
+            status, message = "max_iters", f"no collision-free success in {attempts} attempt(s); the first answer " \
+                                           "that converged (in collision) is kept"
+            q = best.q.copy()
+            hist = np.concatenate([h[:-1] for h in hists[:-1]] + [hists[-1]]) if record and hists else None
+            return IKResult(q=q, success=False, iterations=total, pos_err=best.pos_err, rot_err=best.rot_err,
+                            status=status, history=hist, restarts=attempts - 1, message=message,
+                            max_dq_raw=best.max_dq_raw, iterates=best.iterates)
         if best.success:
             status, message = "converged", best.message
         elif caller_timeout:

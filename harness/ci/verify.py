@@ -16,6 +16,11 @@ path:
   only within the tolerances.
 - **sim-path, sim-singular**: the tracking verdict from frames.csv's per-period errors (every period
   inside the tracking band) where frames.csv holds the episode; the final q alone cannot re-check it.
+- **collisions**: the answer's collision check again, with the run's robots (their SRDFs) and each scene
+  suite's scene: ``self_collision``, ``env_collision``, ``collision_ok`` exactly and ``min_distance`` to the
+  tolerance below, every frame of a trajectory; the success rule's collision part with them, unless the run
+  was made with ``--allow-collisions``. A robot without collision geometry must have them empty. A sim
+  episode's collision columns cover every period, whose q are not kept: they are not re-checked.
 
 Where pinocchio is installed and the robot has a URDF (:func:`robots.urdf.urdf_path`), each answer's
 pose error is computed a second time with pinocchio's FK on that URDF, an implementation independent
@@ -113,6 +118,14 @@ class _Robot:
         self.robot = ref.load()
         self.checker = Checker(self.robot)
         self.pin, self.why_not = _independent(self.robot)
+        self._collisions: dict = {}
+
+    def collision(self, suite: str):
+        """The collision model of ``suite`` (its scene's for a scene suite), or None without geometry."""
+        if suite not in self._collisions:
+            cm = suites.collision_model(suite, self.robot)
+            self._collisions[suite] = cm if cm.active else None
+        return self._collisions[suite]
 
 
 def _frames_tracking(d: RunDir) -> dict:
@@ -149,6 +162,7 @@ def verify(path) -> Verdict:
     except (KeyError, TypeError, ValueError) as e:
         raise RunError(f"{d.file(RUN_JSON)}: no tolerances or robots to verify against ({e})") from None
     protocol = meta.data.get("protocol") or {}
+    allow_collisions = bool(args.get("allow_collisions", False))
     budget_s = float(protocol["budget_ms"]) * 1e-3 if protocol.get("name") == "time" else None
     for label, rec in (meta.robots or {}).items():
         why = file_change(label, rec)
@@ -176,14 +190,37 @@ def verify(path) -> Verdict:
                 out.independent[label] = "pinocchio" if arms[label].pin is not None else arms[label].why_not
             where = f"line {lineno} ({label} {row['solver']} {row['suite']} trial {row['trial']})"
             try:
-                problems = _check_row(row, arms[label], tol_pos, tol_rot, budget_s, tracking, out)
+                problems = _check_row(row, arms[label], tol_pos, tol_rot, budget_s, tracking, out, allow_collisions)
             except ValueError as e:
                 problems = [f"a cell does not parse: {e}"]
             out.mismatches.extend(f"{where}: {p}" for p in problems)
     return out
 
 
-def _check_row(row: dict, arm: _Robot, tol_pos: float, tol_rot: float, budget_s, tracking, out: Verdict) -> list:
+_COLLISION_CELLS = ("collision_ok", "self_collision", "env_collision", "min_distance")
+
+
+def _collision_problems(row: dict, contacts, out: Verdict) -> tuple[list, bool]:
+    """(disagreements of the row's collision columns with the recomputed checks of its answers, whether the
+    answers are free of collisions); ``contacts`` None for a robot without collision geometry."""
+    if contacts is None:
+        bad = [c for c in _COLLISION_CELLS if row[c] != ""]
+        return ([f"{', '.join(bad)} filled for a robot without collision geometry"] if bad else []), True
+    out.count("collision checks", out.checked)
+    selfc = any(c.self_collision for c in contacts)
+    envc = any(c.env_collision for c in contacts)
+    dist = min(c.min_distance for c in contacts)
+    probs = []
+    for col, v in (("self_collision", selfc), ("env_collision", envc), ("collision_ok", not (selfc or envc))):
+        if row[col] != str(int(v)):
+            probs.append(f"{col}={row[col]!r} but the answer gives {int(v)}")
+    if not _close(row["min_distance"], dist):
+        probs.append(f"min_distance={row['min_distance']!r} but the answer gives {dist!r}")
+    return probs, not (selfc or envc)
+
+
+def _check_row(row: dict, arm: _Robot, tol_pos: float, tol_rot: float, budget_s, tracking, out: Verdict,
+               allow_collisions: bool = False) -> list:
     """The disagreements of one trials.csv row (empty when its verdict is confirmed)."""
     suite = row["suite"]
     success, pose_ok = row["success"] == "1", row["pose_ok"] == "1"
@@ -245,6 +282,15 @@ def _check_row(row: dict, arm: _Robot, tol_pos: float, tol_rot: float, budget_s,
                 probs.append(f"MuJoCo and pinocchio disagree on the answer's error ({chk.pos_err:.3g} m, "
                              f"{chk.rot_err:.3g} rad against {pe:.3g} m, {re:.3g} rad)")
     want, want_pose = every, every_pose
+    if not suites.is_sim(suite):
+        cm = arm.collision(suite)
+        contacts = None if cm is None else [cm.check(q) for q in answers]
+        cprobs, free = _collision_problems(row, contacts, out)
+        probs += cprobs
+        if not allow_collisions and not free:
+            want = False
+    elif row["collision_ok"] != "":
+        out.count(f"{suite}: collision columns of the episode's periods (their q are not kept)", out.not_checked)
     if suites.is_sim(suite):
         if success and not want:
             probs.append(f"success=1 but the final q is {pos:.3g} m, {rot:.3g} rad from the target (tolerance "

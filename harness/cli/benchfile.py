@@ -90,6 +90,7 @@ OPTIONS = {
     "executor": ("executor", _choice(config.EXECUTORS)), "scheduler": ("scheduler", _text),
     "package_path": ("package_path", _names),
     "sim": ("sim", _choice(config.SIM_MODES)), "sim_n": ("sim_n", _typed(pos_int)),
+    "allow_collisions": ("allow_collisions", _bool), "srdf": ("srdf", _text),
 }
 TABLES = ("robot", "solver")
 
@@ -130,6 +131,8 @@ def read(path, package_path=None) -> BenchFile:
         except argparse.ArgumentTypeError as e:
             raise InputError(f"{path}: {key}: {e}") from None
     pkg = [str(base / p) for p in out.options.pop("package_path", [])]
+    if "srdf" in out.options:
+        out.options["srdf"] = str(base / out.options["srdf"])
     if package_path is not None:
         pkg = list(package_path)
     for token in out.options.pop("robots", []):
@@ -187,7 +190,14 @@ def _robot_table(where: str, base: Path, t: dict, pkg) -> RobotRef:
             own_pkg = [str(base / p) for p in _names(own_pkg)]
         except argparse.ArgumentTypeError as e:
             raise InputError(f"{where}: package_path: {e}") from None
+    if "srdf" in t:
+        if not (isinstance(t["srdf"], str) and t["srdf"]):
+            raise InputError(f"{where}: srdf: must be a non-empty string, got {t['srdf']!r}")
+        if not (base / t["srdf"]).is_file():
+            raise InputError(f"{where}: srdf: no such file {base / t['srdf']}")
     extra = {k: t[k] for k in ("home", "lock", "geometry") if k in t}
+    if "srdf" in t:
+        extra["srdf"] = str((base / t["srdf"]).resolve())
     try:
         if "name" in t:
             if t["name"] not in robots.BUILTIN:

@@ -27,7 +27,7 @@ from .args import bounded_float, bounded_int, names, nonneg_int, pos_float, pos_
 TOL_TEXT = {"default": "1e-4 m, 1e-3 rad", "strict": "1e-5 m, 1e-4 rad", "loose": "5e-3 m, 0.05 rad"}
 RUN_RESULT_OPTIONS = ("robots", "solvers", "suites", "n", "seed", "start", "tol_pos", "tol_rot", "strict", "tol",
                       "protocol", "searches", "budget_ms", "quick", "sim", "sim_n",
-                      "timeout", "max_iters", "batch", "out", "config", "package_path")
+                      "timeout", "max_iters", "batch", "out", "config", "package_path", "allow_collisions", "srdf")
 TOL_OPTIONS = ("tol", "strict", "tol_pos", "tol_rot")
 
 
@@ -87,6 +87,12 @@ def add_subcommand(sub) -> None:
     p.add_argument("--scheduler", metavar="ADDR",
                    help="dask scheduler address, e.g. tcp://host:8786 (with --executor dask; default "
                         "$DASK_SCHEDULER_ADDRESS, else a LocalCluster of --workers processes)")
+    p.add_argument("--allow-collisions", action="store_true", default=None,
+                   help="success without its collision part (pose and limits only), targets drawn as before "
+                        "collisions were checked; the collision columns are still filled")
+    p.add_argument("--srdf", metavar="FILE",
+                   help="an SRDF file whose disabled collision pairs are not checked, for the one robot given by "
+                        "path (or the one robot of the run); a benchmark file gives each robot its own (srdf = ...)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=cmd_run)
 
@@ -206,6 +212,8 @@ def run_config(args):
         raise InputError("--solvers names no solver")
     if not suites_:
         raise InputError("--suites is empty")
+    if getattr(args, "srdf", None):
+        robots_ = _with_srdf(robots_, args.srdf)
     tol_pos, tol_rot = config.TOLERANCES[preset or "default"]
     if args.sim_n is not None:
         sim_n = args.sim_n
@@ -223,9 +231,29 @@ def run_config(args):
         timeout=args.timeout if args.timeout is not None else config.DEFAULT_TIMEOUT,
         workers=args.workers or (os.cpu_count() or 1), batch=bool(args.batch), executor=args.executor or "local",
         scheduler=args.scheduler, sim=args.sim or config.DEFAULT_SIM,
-        sim_n=sim_n if any(suites.is_sim(x) for x in suites_) else None)
+        sim_n=sim_n if any(suites.is_sim(x) for x in suites_) else None,
+        allow_collisions=bool(getattr(args, "allow_collisions", None)))
     out = Path(args.out) if args.out else _default_out()
     return cfg, out
+
+
+def _with_srdf(refs, srdf: str):
+    """The robots with ``--srdf FILE`` given to the one robot by path (else the run's one robot)."""
+    import dataclasses
+
+    p = Path(srdf).expanduser()
+    if not p.is_file():
+        raise InputError(f"--srdf {srdf}: no such file")
+    by_path = [i for i, r in enumerate(refs) if r.path is not None]
+    pick = by_path if by_path else list(range(len(refs)))
+    if len(pick) != 1:
+        raise InputError(f"--srdf {srdf}: applies to one robot, and the run has {len(pick)} "
+                         f"{'given by path' if by_path else 'robots'}; give each its own in a benchmark file "
+                         "([[robot]] srdf = \"...\")")
+    out = list(refs)
+    out[pick[0]] = dataclasses.replace(refs[pick[0]], srdf=str(p.resolve()))
+    out[pick[0]].load()  # an SRDF that does not parse: now
+    return tuple(out)
 
 
 def resume_config(args):

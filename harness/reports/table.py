@@ -13,6 +13,7 @@ REPORT_COLUMNS = (  # (header, summary column, kind)
     ("time ms", "time_median_s", "time"), ("p95 ms", "time_p95_s", "time"), ("fail ms", "time_fail_median_s", "time"),
     ("norm", "time_norm_median", "g"), ("pos err m", "pos_err_median", "g"), ("rot err rad", "rot_err_median", "g"),
     ("raw|dq| p95", "max_dq_raw_p95", "g"), ("limit viol.", "limit_violations", "int"),
+    ("collide %", "collision_rate", "pct"),
 )
 
 SIM_REPORT_COLUMNS = (  # the sim suites' table: what an episode measured

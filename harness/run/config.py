@@ -83,6 +83,8 @@ class RunConfig:
         budget_ms: wall-clock budget per target under the "time" protocol [ms].
         sim: the simulation mode of the sim suites, "kinematic" or "dynamic".
         sim_n: episodes per robot x solver x sim suite (None: ``n``).
+        allow_collisions: the success rule without its collision part (pose and limits only), and the
+            suites' targets drawn as before collisions were checked; the collision columns are still filled.
     """
 
     robots: tuple[RobotRef, ...]
@@ -106,6 +108,7 @@ class RunConfig:
     budget_ms: float = DEFAULT_BUDGET_MS
     sim: str = DEFAULT_SIM
     sim_n: int | None = None
+    allow_collisions: bool = False
 
     def n_for(self, suite: str) -> int:
         """Trials per combination of ``suite``: ``sim_n`` for a sim suite when given, else ``n``."""
@@ -129,6 +132,8 @@ class RunConfig:
             raise UnknownNameError("sim mode", self.sim, SIM_MODES)
         if self.sim_n is not None:
             positive_int("sim_n", self.sim_n)
+        if not isinstance(self.allow_collisions, bool):
+            raise InputError(f"allow_collisions must be true or false, got {self.allow_collisions!r}")
         for key in ("tol_pos", "tol_rot", "timeout", "budget_ms"):
             v = getattr(self, key)
             if not isinstance(v, (int, float)):  # a string is no tolerance here

@@ -25,11 +25,14 @@ NTRIAL = len(TRIAL_COLUMNS)
 JOURNAL_TRIAL_CELLS = NTRIAL + 2  # a journal trial line: the trials.csv row, then its history and frame row counts
 ROW_STATUSES = ("converged", "max_iters", "singular", "unreachable", "error", "timeout", "over_budget",
                 "max_steps", "tracked", "off_band")  # over_budget: the time protocol; the last three: sim episodes
-_INT_CELLS = ("iterations", "branch", "solutions", "wrong", "missing", "steps", "vel_limit_hits", "flips")
+_INT_CELLS = ("iterations", "branch", "solutions", "wrong", "missing", "steps", "vel_limit_hits", "flips",
+              "collision_periods")
+_FLAG_CELLS = ("collision_ok", "self_collision", "env_collision")  # 0, 1 or empty (no collision model)
 _VECTOR_CELLS = ANSWER_COLUMNS
 _FLOAT_CELLS = ("pos_err", "rot_err", "time_s", "time_per_iter_s", "time_norm", "max_dq_norm",
                 "min_manipulability", "limit_violation", "seed_gap", "sim_time_s", "track_err_max", "track_err_rms",
-                "qd_demand_peak", "qd_peak", "jerk_rms", "step_time_p50_s", "step_time_p99_s")
+                "qd_demand_peak", "qd_peak", "jerk_rms", "step_time_p50_s", "step_time_p99_s", "min_distance",
+                "penetration_max")
 
 
 class Done:
@@ -134,6 +137,9 @@ def trial_row_problem(row: list[str], key: tuple[str, str, str], seed: int, n: i
             int(s) if c in _INT_CELLS else float(s)
         except ValueError:
             return f"trial {idx}: {c}={s!r} is not a number"
+    for c in _FLAG_CELLS:
+        if v[c] not in ("", "0", "1"):
+            return f"trial {idx}: {c}={v[c]!r} is not 0, 1 or empty"
     for c in _VECTOR_CELLS:
         try:
             a = vector_of(v[c])

@@ -107,6 +107,49 @@ def protocol_record(cfg: RunConfig) -> dict:
     return d
 
 
+COLLISION_RULE = ("success: the pose within tolerance, q inside the joint limits, and, where the robot has a "
+                  "collision model, the answer penetrating neither the arm itself nor the suite's scene (MuJoCo's "
+                  "mj_geomDistance on the pairs not excluded); the suites' targets and random starts drawn free of "
+                  "collisions")
+ALLOWED_RULE = ("success: the pose within tolerance and q inside the joint limits (--allow-collisions); the "
+                "collision columns are measured but do not decide, and the targets are drawn as without collision "
+                "checks")
+
+
+def collisions_record(cfg: RunConfig) -> dict:
+    """run.json's record of the success rule's collision part: the rule, and per robot its collision model
+    (or that it has none; the robots' own records say what each is made of)."""
+    models = {}
+    for r in cfg.robots:
+        robot = r.load()
+        cm = robot.collision_model()
+        models[r.label] = (f"{cm.summary()['self_pairs']} link pairs checked" if cm.active
+                           else "none: collisions are not checked, the collision columns are empty")
+    return {"allow_collisions": cfg.allow_collisions, "rule": ALLOWED_RULE if cfg.allow_collisions else COLLISION_RULE,
+            "models": models, "check": "after the timed calls, on the answer kept; a solver's own collision checks "
+                                       "(collision_free=true, collision constraints) are inside its timed call"}
+
+
+def target_rejections(cfg: RunConfig) -> dict:
+    """robot -> suite -> the draws rejected as in collision while making the run's trials of the point suites
+    (``{drawn, rejected, rate}``); empty under --allow-collisions (no draw is rejected, except in a scene suite)."""
+    out: dict = {}
+    for r in cfg.robots:
+        robot = None
+        for suite in cfg.suites:
+            if suites.is_sim(suite) or (cfg.allow_collisions and not suites.is_scene(suite)):
+                continue
+            robot = robot or r.load()
+            cm = suites.collision_model(suite, robot)
+            if not cm.active:
+                continue
+            n = cfg.n_for(suite)
+            rejected = sum(suites.trial(suite, robot, i, cfg.seed, cfg.start, cm).rejected for i in range(n))
+            out.setdefault(r.label, {})[suite] = {"trials": n, "drawn": n + rejected, "rejected": rejected,
+                                                 "rate": rejected / (n + rejected)}
+    return out
+
+
 def _term_to_interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -153,10 +196,12 @@ def _open_meta(cfg: RunConfig, out: Path, resume: bool, combos: list[Combo], ski
     if not resume:
         record = robots_record(cfg)
         out.mkdir(parents=True, exist_ok=True)
-        return RunMeta.new(args=cfg.to_dict(), plan=[c.key for c in combos], skipped=skipped,
+        meta = RunMeta.new(args=cfg.to_dict(), plan=[c.key for c in combos], skipped=skipped,
                            plugins=load_plugins(), machine=machine(), git=git_commit(), versions=versions(),
                            calibration=DESCRIPTION, workers=cfg.workers, protocol=protocol_record(cfg),
                            solvers=solvers_record(cfg, combos), robots=record)
+        meta.data["collisions"] = collisions_record(cfg)
+        return meta
     meta = RunMeta.read(out / "run.json")
     if meta.status != "complete":
         if not isinstance(meta.data.get("plan"), list):
@@ -250,6 +295,8 @@ def _session(cfg, out: Path, resume: bool, progress: bool, executor, combos, met
         finally:
             bar.close()
     finalize(out, cfg, combos, journal)
+    if isinstance(meta.data.get("collisions"), dict):
+        meta.data["collisions"]["targets"] = target_rejections(cfg)
     meta.end_session("complete")
     meta.write(meta_path)
     return remaining

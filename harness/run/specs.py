@@ -33,7 +33,7 @@ import solvers
 from robots.errors import InputError, UnknownNameError, unknown_message
 
 MODEL_SUFFIXES = (".xml", ".urdf", ".mjcf")
-ROBOT_KEYS = ("label", "name", "path", "ee", "home", "lock", "package_path", "geometry")
+ROBOT_KEYS = ("label", "name", "path", "ee", "home", "lock", "package_path", "geometry", "srdf")
 _INLINE = re.compile(r"^\s*([A-Za-z0-9_.+\-]+)\s*\((.*)\)\s*$", re.S)
 
 
@@ -58,6 +58,7 @@ class RobotRef:
         lock: joints to lock: names, or {joint: value}.
         package_path: folders where a URDF's ``package://`` meshes are found.
         geometry: keep the geometry (None: robots.load's default, kinematics only for a URDF).
+        srdf: an SRDF file's absolute path: its disabled collision pairs are not checked.
     """
 
     label: str
@@ -68,6 +69,7 @@ class RobotRef:
     lock: list | dict | None = None
     package_path: tuple[str, ...] = ()
     geometry: bool | None = None
+    srdf: str | None = None
 
     @property
     def source(self) -> str:
@@ -76,7 +78,7 @@ class RobotRef:
     def load(self):
         """The robot, named by its label."""
         robot = robots.load(self.source, ee_site=self.ee or "ee", home=self.home, lock=self.lock,
-                            package_path=list(self.package_path) or None, geometry=self.geometry)
+                            package_path=list(self.package_path) or None, geometry=self.geometry, srdf=self.srdf)
         robot.name = self.label
         return robot
 
@@ -202,10 +204,14 @@ def robot_record(ref: RobotRef, robot) -> dict:
     """run.json's record of one robot: where it came from (a file: its absolute path and sha256), its
     end effector, joints, home, locked joints and what loading changed or assumed."""
     d = {"builtin": ref.name} if ref.name else {"path": ref.path, "sha256": sha256(ref.path)}
+    cm = robot.collision_model()
     d.update(ee=robot.ee_site, dof=robot.dof, joints=list(robot.joint_names), home=[float(x) for x in robot.home],
-             locked=dict(robot.locked), notes=list(robot.notes))
+             locked=dict(robot.locked), notes=list(robot.notes) + [n for n in cm.notes if n not in robot.notes],
+             collision=cm.summary() if cm.active else None)
     if ref.package_path:
         d["package_path"] = list(ref.package_path)
+    if ref.srdf:
+        d["srdf"] = {"path": ref.srdf, "sha256": sha256(ref.srdf)}
     return d
 
 

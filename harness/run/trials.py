@@ -4,7 +4,12 @@ A trial depends only on (seed, robot, suite, index) and solvers get seeds derive
 trial's, so the same arguments give the same rows apart from the time columns.
 
 **Success** is the harness's re-check, never the solver's flag: the pose within tolerance AND
-q inside the joint limits (to ``LIMIT_TOL``). ``pose_ok`` keeps the pose-only verdict.
+q inside the joint limits (to ``LIMIT_TOL``) AND, where the robot has a collision model, the answer
+penetrating neither the arm itself nor the suite's scene (``--allow-collisions`` drops this part).
+``pose_ok`` keeps the pose-only verdict, ``collision_ok`` the collision check of the answer kept, made
+after the timed calls. The protocol's searches end at the first answer within tolerance and limits for
+every solver alike; searching on past an answer in collision is a solver's own ability
+(``collision_free=true`` of lm-fast and restarts, the collision constraints of qp and mink).
 """
 
 from __future__ import annotations
@@ -46,10 +51,26 @@ class Context:
         self._searcher = None
         self._envs = {}  # suite -> the reach environment of a sim suite, reused across its episodes
         self._truth = None  # the closed-form solution sets, made on the first solver that returns several
+        self._suite = None  # the suite whose collision models are set (see use_suite)
+        self.collision = None  # the harness's collision model of that suite (None: no collision geometry)
         try:
             self.solver = solver.make()
         except Exception as e:
             self.error = f"solver could not be constructed: {one_line(e)}"
+
+    def use_suite(self, suite: str) -> None:
+        """Set the collision models of ``suite`` (its scene's for a scene suite): the harness's, for the check
+        of the answers, and a copy for the solver's kinematics (a collision-aware solver checks with it)."""
+        if suite == self._suite:
+            return
+        cm = suites.collision_model(suite, self.robot)
+        self.collision = cm if cm.active else None
+        self.kin.collision = cm.copy()
+        self._suite = suite
+
+    def contact(self, q):
+        """The collision check of an answer (None without collision geometry), after the timed calls."""
+        return None if self.collision is None else self.collision.check(q)
 
     def searcher(self, cfg: RunConfig) -> Searcher:
         if self._searcher is None:
@@ -105,15 +126,32 @@ def _excess(ctx: Context, combo: Combo, target, pos_err: float) -> float | None:
     return pos_err - max(0.0, float(np.linalg.norm(target.p - c["center"])) - c["reach"])
 
 
-def _verdict(chk, cfg: RunConfig) -> tuple[bool, bool]:
-    """(success, pose_ok) of a re-check."""
+def _verdict(chk, cfg: RunConfig, contact=None) -> tuple[bool, bool]:
+    """(success, pose_ok) of a re-check and the answer's collision check (None: no collision model)."""
     pose_ok = chk.pose_ok(cfg.tol_pos, cfg.tol_rot)
-    return pose_ok and chk.within_limits, pose_ok
+    collision_ok = contact is None or contact.ok or cfg.allow_collisions
+    return pose_ok and chk.within_limits and collision_ok, pose_ok
 
 
-def _note(res, chk, success: bool, pose_ok: bool) -> str:
+def collision_cells(contact) -> dict:
+    """The collision columns of one answer's check (all empty without a collision model)."""
+    if contact is None:
+        return {}
+    return {"collision_ok": contact.ok, "self_collision": contact.self_collision,
+            "env_collision": contact.env_collision, "min_distance": contact.min_distance}
+
+
+def _collision_note(contact) -> str:
+    where = "itself" if contact.self_collision else "the scene"
+    a, b = (x.removeprefix("scene/") for x in contact.closest)
+    return f"the answer is in collision with {where} ({a} and {b}, {contact.depth:.3g} m deep)"
+
+
+def _note(res, chk, success: bool, pose_ok: bool, contact=None) -> str:
     if res.status in ("error", "timeout"):
         return res.message or res.status
+    if pose_ok and not success and chk.within_limits and contact is not None and not contact.ok:
+        return _collision_note(contact)
     if pose_ok and not success:
         return f"pose within tolerance but q outside the joint limits by {chk.limit_violation:.3g}"
     if res.success and not success:
@@ -161,8 +199,9 @@ def point_row(ctx: Context, combo: Combo, trial, found, cfg: RunConfig, floor_s:
         return trial_row(combo, trial, time_s=found.elapsed, iterations=found.iterations, searches=found.searches,
                          error=found.error, **given)
     chk = found.check
-    success, pose_ok = _verdict(chk, cfg)
-    status, note = res.status, _note(res, chk, success, pose_ok)
+    contact = ctx.contact(chk.q)
+    success, pose_ok = _verdict(chk, cfg, contact)
+    status, note = res.status, _note(res, chk, success, pose_ok, contact)
     if success and found.over_budget:
         success, status = False, "over_budget"
         note = (f"the answer came from a call that ended {1e3 * found.elapsed:.3g} ms into the "
@@ -175,11 +214,12 @@ def point_row(ctx: Context, combo: Combo, trial, found, cfg: RunConfig, floor_s:
                      max_dq_raw=found.max_dq_raw, min_manipulability=ctx.searcher(cfg).min_manipulability(found),
                      limit_violation=chk.limit_violation, error=note, q_answer=vector_cell(chk.q), **given,
                      **_ground_truth(ctx, trial, chk, success), **_solution_set(ctx, trial, res, cfg),
-                     **_times(found.elapsed, found.iterations, floor_s))
+                     **collision_cells(contact), **_times(found.elapsed, found.iterations, floor_s))
 
 
 def run_point_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: float):
     """(trials.csv row, histories rows, frames rows) of a one-target trial."""
+    ctx.use_suite(combo.suite)
     found = ctx.searcher(cfg).run(trial.target, trial.q0, trial.seed)
     row = point_row(ctx, combo, trial, found, cfg, floor_s)
     hist = found.history
@@ -208,6 +248,7 @@ def run_batch_trials(ctx: Context, combo: Combo, trials, cfg: RunConfig, floor_s
     its own trials (each recorded with the error). Targets the reach certificate proves
     unreachable get one search, as in a single solve.
     """
+    ctx.use_suite(combo.suite)
     s = ctx.searcher(cfg)
     rows: list = [None] * len(trials)
     groups = {}
@@ -274,9 +315,11 @@ def run_trajectory_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floo
     frame's branch (on an arm with a closed form, for a frame that passes) goes to frames.csv, and
     :func:`~harness.task.branches.count_flips` of them counts the path's configuration flips.
     """
+    ctx.use_suite(combo.suite)
     s = ctx.searcher(cfg)
     q = np.array(trial.q0, dtype=float)
     total, iters = 0.0, 0
+    contacts = []  # each frame's collision check (None without a collision model)
     status, note = "converged", ""
     ok = pose_all = True
     pos_max = rot_max = viol_max = 0.0
@@ -300,7 +343,11 @@ def run_trajectory_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floo
             status = res.status
             if res.status in ("error", "timeout"):
                 note = f"frame {k}: {res.message or res.status}"
-        success, pose_ok = _verdict(chk, cfg)
+        contact = ctx.contact(chk.q)
+        contacts.append(contact)
+        success, pose_ok = _verdict(chk, cfg, contact)
+        if pose_ok and chk.within_limits and not success and not note:
+            note = f"frame {k}: {_collision_note(contact)}"
         ok, pose_all = ok and success, pose_all and pose_ok
         if found.max_dq_raw is not None:
             raw_max = max(raw_max or 0.0, found.max_dq_raw)
@@ -320,8 +367,20 @@ def run_trajectory_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floo
     row = trial_row(combo, trial, success=ok, pose_ok=pose_all, status=status, iterations=iters,
                     searches=len(trial.targets), pos_err=pos_max, rot_err=rot_max, max_dq_norm=step_max,
                     max_dq_raw=raw_max, min_manipulability=manip_min, limit_violation=viol_max, error=note,
-                    q_answer=vector_cell(np.array(answers)), **given, **_times(total, iters, floor_s))
+                    q_answer=vector_cell(np.array(answers)), **given, **_path_collisions(contacts),
+                    **_times(total, iters, floor_s))
     return row, [], frows
+
+
+def _path_collisions(contacts) -> dict:
+    """The collision columns of a path (every frame, or every control period): in collision anywhere, and the
+    smallest distance; empty without a collision model."""
+    if not contacts or contacts[0] is None:
+        return {}
+    selfc = any(c.self_collision for c in contacts)
+    envc = any(c.env_collision for c in contacts)
+    return {"collision_ok": not (selfc or envc), "self_collision": selfc, "env_collision": envc,
+            "min_distance": min(c.min_distance for c in contacts)}
 
 
 def run_sim_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: float):
@@ -342,6 +401,7 @@ def run_sim_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: fl
     """
     from ..task.episode import Servo, run_episode
 
+    ctx.use_suite(combo.suite)
     env = ctx.sim_env(combo.suite, cfg)
     searcher = ctx.searcher(cfg)
     single, cap = searcher.single, searcher.cap
@@ -362,6 +422,7 @@ def run_sim_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: fl
                     max_dq_raw=max(ep.demand_norm) if ep.demand_norm else None,
                     min_manipulability=min(ep.manipulability) if ep.manipulability else None,
                     limit_violation=ep.limit_violation, error=ep.error, **m, **_given(trial),
+                    **_sim_collisions(ep),
                     q_answer=vector_cell(ep.qs[-1]) if ep.qs else None, **_times(ep.time_s, ep.iterations, floor_s))
     frows = []
     if trial.index < SIM_FRAME_TRIALS:
@@ -372,6 +433,15 @@ def run_sim_trial(ctx: Context, combo: Combo, trial, cfg: RunConfig, floor_s: fl
     return row, [], frows
 
 
+def _sim_collisions(ep) -> dict:
+    """The collision columns of an episode (its measured q after every period; empty without a model)."""
+    contacts = getattr(ep, "contacts", None)
+    if not contacts:
+        return {}
+    return {**_path_collisions(contacts), "collision_periods": sum(not c.ok for c in contacts),
+            "penetration_max": max(c.depth for c in contacts)}
+
+
 def warm_up(ctx: Context, trial, cfg: RunConfig) -> float:
     """One solve whose result is dropped: imports, caches and first-call costs (compiled kernels
     load here), so that no trial pays them (with ``--batch``, a batch of two, which also starts
@@ -379,6 +449,7 @@ def warm_up(ctx: Context, trial, cfg: RunConfig) -> float:
     the watchdog: its time is no solve's. Returns its wall time [s]."""
     tick, ctx.tick = ctx.tick, no_tick
     t0 = time.perf_counter()
+    ctx.use_suite(trial.suite)
     try:
         s = ctx.searcher(cfg)
         q0 = np.array(trial.q0, dtype=float)

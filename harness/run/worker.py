@@ -76,7 +76,8 @@ class WorkerState:
         tkey = (robot.name, suite, idx)
         trial = self.trials.get(tkey)
         if trial is None:
-            trial = self.trials[tkey] = suites.trial(suite, robot, idx, self.cfg.seed, self.cfg.start)
+            collision = None if self.cfg.allow_collisions else suites.collision_model(suite, robot)
+            trial = self.trials[tkey] = suites.trial(suite, robot, idx, self.cfg.seed, self.cfg.start, collision)
             if len(self.trials) > TRIAL_CACHE:
                 self.trials.popitem(last=False)
         return trial

@@ -20,14 +20,20 @@ SIM_COLUMNS = ("sim_time_s", "steps", "track_err_max", "track_err_rms", "qd_dema
 # (a path's: every frame's, frame after frame; a sim episode's: the final measured q), empty where the
 # solver gave none.
 ANSWER_COLUMNS = ("target", "q_start", "q_answer")
-TRIAL_COLUMNS = TRIAL_COLUMNS + SIM_COLUMNS + ANSWER_COLUMNS
+# The collision check of the answer kept (harness/task/check.py), empty for a robot without collision geometry:
+# collision_ok 1 when it penetrates neither itself nor the scene; self_collision, env_collision; min_distance [m]
+# the signed distance of the closest pair checked. The sim suites: over the episode's periods, and the periods
+# in collision and the deepest penetration [m] (empty for the point suites).
+COLLISION_COLUMNS = ("collision_ok", "self_collision", "env_collision", "min_distance", "collision_periods",
+                     "penetration_max")
+TRIAL_COLUMNS = TRIAL_COLUMNS + SIM_COLUMNS + COLLISION_COLUMNS + ANSWER_COLUMNS
 SIM_SUMMARY_COLUMNS = tuple(f"{c}_{stat}" for c in SIM_COLUMNS for stat in ("median", "p95"))
 SUMMARY_COLUMNS = ("robot", "solver", "family", "suite", "n", "success_rate", "success_ci_low", "success_ci_high",
                    "pose_ok_rate", "iters_median", "searches_median", "time_median_s", "time_p95_s",
                    "time_fail_median_s", "time_norm_median", "pos_err_median", "pos_err_p95", "pos_err_p99",
                    "pos_err_excess_median", "rot_err_median", "rot_err_p95", "rot_err_p99", "max_dq_norm_p95",
                    "max_dq_raw_p95", "limit_violations", "branches", "solutions_median", "wrong_rate",
-                   "missing_rate") + SIM_SUMMARY_COLUMNS
+                   "missing_rate", "collision_rate") + SIM_SUMMARY_COLUMNS
 HISTORY_COLUMNS = ("robot", "solver", "suite", "trial", "iter", "pos_err", "rot_err", "dq_norm")
 FRAME_COLUMNS = ("robot", "solver", "suite", "trial", "frame", "pos_err", "rot_err", "dq_norm", "manipulability",
                  "branch", "t_s", "qd_demand", "qd", "clipped", "step_time_s")  # the last five: sim suites only

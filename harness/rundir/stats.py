@@ -215,6 +215,7 @@ class Summary:
         self.branches: set[str] = set()  # at most the closed forms' 8 labels
         self.wrong = [0, 0]  # trials with a solution set: with a wrong solution, in all
         self.missing = [0, 0]  # trials with a solution set and a truth: missing a solution, in all
+        self.collided = [0, 0]  # trials with a collision check: in collision, in all
 
     def add(self, row: dict) -> None:
         """One trial's row (its trials.csv cells by column name, as strings)."""
@@ -241,6 +242,9 @@ class Summary:
         if row.get("missing", "") != "":
             self.missing[0] += int(row["missing"]) > 0
             self.missing[1] += 1
+        if row.get("collision_ok", "") != "":
+            self.collided[0] += row["collision_ok"] == "0"
+            self.collided[1] += 1
 
     def close(self) -> None:
         for col in self.cols.values():
@@ -273,6 +277,7 @@ class Summary:
             "solutions_median": c["solutions"].median(),
             "wrong_rate": self.wrong[0] / self.wrong[1] if self.wrong[1] else None,
             "missing_rate": self.missing[0] / self.missing[1] if self.missing[1] else None,
+            "collision_rate": self.collided[0] / self.collided[1] if self.collided[1] else None,
             **{f"{x}_{stat}": (c[x].median() if stat == "median" else c[x].percentile(95))
                for x in SIM_COLUMNS for stat in ("median", "p95")},
         }

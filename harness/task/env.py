@@ -58,13 +58,19 @@ class ReachEnv(gym.Env):
         ee_site: the end-effector site (or URDF link) of a robot given by path, instead of ``:ee``.
         track_pos, track_rot: the tracking band of the timed paths (sim-path, sim-singular) [m], [rad]
             (default ``harness.task.paths.TRACK_BAND``).
+        scene: obstacles around the arm: "table" or "shelf" (:mod:`harness.task.scenes`), for any suite;
+            a scene suite (scene-table, scene-shelf) brings its own.
+        collisions: check the arm against itself and the scene (``self.collision``, the robot's collision
+            model): the targets and starts are drawn free of collisions, and ``info`` of every step has
+            ``in_collision``, ``min_distance`` [m] and ``penetration`` [m]. The physics computes no contact
+            forces: an arm driven into the table passes through it, and the episode measures how deep.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1 / CONTROL_DT))}
 
     def __init__(self, robot="panda", suite="reachable", mode="kinematic", tol_pos=1e-4, tol_rot=1e-3,
                  max_steps=MAX_EPISODE_STEPS, start="random", rot_weight=0.1, render_mode=None, width=480, height=360,
-                 ee_site=None, track_pos=None, track_rot=None):
+                 ee_site=None, track_pos=None, track_rot=None, scene=None, collisions=True):
         if isinstance(robot, (str, os.PathLike)):
             from ..run.specs import parse_robot
 
@@ -94,6 +100,15 @@ class ReachEnv(gym.Env):
         self.observation_space = self.task.observation_space()
         self._renderer = None
         self.steps = 0
+        from . import scenes
+
+        name = scene if scene is not None else suites.scene_of(self.suite)
+        if name is not None and scene is not None and suites.scene_of(self.suite) not in (None, scene):
+            raise InputError(f"suite {self.suite!r} runs in its own scene, not {scene!r}")
+        self.scene = None if name is None else scenes.scene(name, r)
+        cm = r.collision_model(self.scene) if collisions else None
+        self.collision = cm if cm is not None and cm.active else None
+        self.task.collision = self.collision
 
     # --- state, as the physics and the task hold it -----------------------------------------
     @property
@@ -141,6 +156,10 @@ class ReachEnv(gym.Env):
         self.physics.advance(dq)
         self.steps += 1
         obs, reward, terminated, info = self.task.after_step(self.physics.q, self.physics.sim_time)
+        if self.collision is not None:
+            c = self.collision.check(self.physics.q)
+            info["in_collision"], info["min_distance"], info["penetration"] = not c.ok, c.min_distance, c.depth
+            info["contact"] = c
         truncated = not terminated and self.max_steps is not None and self.steps >= self.max_steps
         return obs, reward, terminated, truncated, info
 
@@ -167,6 +186,17 @@ class ReachEnv(gym.Env):
                                 np.array([0.1, 0.9, 0.2, 0.8], dtype=np.float32))
             g.emission = 0.6  # visible whatever the lighting
             scn.ngeom += 1
+        if self.scene is not None:  # the obstacles (the physics model does not hold them)
+            from robots.spatial import quat_to_matrix
+
+            for sg in self.scene.geoms:
+                if scn.ngeom >= scn.maxgeom:
+                    break
+                size = np.zeros(3)
+                size[:len(sg.size)] = sg.size
+                mujoco.mjv_initGeom(scn.geoms[scn.ngeom], int(mujoco.mjtGeom.mjGEOM_BOX), size, np.asarray(sg.pos, float),
+                                    quat_to_matrix(np.asarray(sg.quat, float)).reshape(-1), np.asarray(sg.rgba, np.float32))
+                scn.ngeom += 1
         return self._renderer.render()
 
     def close(self):

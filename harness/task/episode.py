@@ -138,6 +138,7 @@ class Episode:
     qs: list = field(default_factory=list)  # measured q: the start, then after every period
     limit_violation: float = 0.0
     timed_path: bool = False
+    contacts: list = field(default_factory=list)  # per period: the collision check of the measured q after it
 
     @property
     def sim_time_s(self) -> float:
@@ -252,6 +253,8 @@ def run_episode(env, solver, seed=None, options=None, max_step=None, *, servo=No
         ep.qd.append(float(np.max(np.abs(qn - q) / vmax_dt)) if q.size else 0.0)
         ep.qs.append(qn)
         ep.limit_violation = max(ep.limit_violation, _violation(qn, lo, hi))
+        if "contact" in info:
+            ep.contacts.append(info["contact"])
         if terminated or truncated:
             break
     ep.success = bool(info.get("success", False)) and not ep.error

@@ -63,6 +63,7 @@ class ReachTask:
         self.targets: tuple[Pose, ...] = ()
         self.frame = 0
         self.trial = None
+        self.collision = None  # a collision model to draw free targets and starts with (the env sets it)
 
     def observation_space(self) -> gym.spaces.Box:
         """Finite bounds: q within the limits widened by pi (the dynamic arm may press past a limit),
@@ -91,7 +92,8 @@ class ReachTask:
                 raise InputError(f"the trial is of suite {given.suite!r}, the task's is {self.suite!r}")
             self.trial = given
         else:
-            self.trial = suites.trial(self.suite, self.robot, (options or {}).get("index", 0), tseed, self.start)
+            self.trial = suites.trial(self.suite, self.robot, (options or {}).get("index", 0), tseed, self.start,
+                                      self.collision)
         self.targets = self.trial.targets
         q0 = self.trial.q0
         if options:

@@ -25,8 +25,24 @@ by MuJoCo one control period at a time (:mod:`harness.task.paths` makes their pa
     sim-singular: a timed path through one of the arm's singularities (trial index mod the
         arm's crossings), from a configuration on its first pose.
 
+Scene suites, point suites among obstacles attached to the arm and scaled to its reach
+(:mod:`harness.task.scenes`):
+    scene-table: a table under the arm and a wall beside it; the target is the FK of a configuration
+        free of collisions within ``SCENE_NEAR`` reaches of an obstacle.
+    scene-shelf: a shelf of bins in front of the arm; the target a point inside a bin (trial index mod
+        the bins) with the tool axis pointing into it, solved collision-free by lm-fast from seeded starts;
+        every ``NEAR_LIMIT_EVERY``-th trial a solution with a joint within ``NEAR_LIMIT`` of its range
+        from a limit.
+
 Start configurations: uniform random within limits (``start="random"``, drawn from a stream
 of its own) or the robot's home pose (``start="home"``).
+
+Collision-free draws: given a collision model (``collision=``, :class:`robots.collision.CollisionModel`;
+the run gives the robot's unless ``--allow-collisions``), every configuration a target is made from, and
+every random start, is drawn again while it is in collision (of the arm with itself, or with the scene's
+obstacles), so that every target has a valid answer; ``Trial.rejected`` counts the draws rejected. The
+``unreachable`` targets are positions beyond the reach and stay so. Without a collision model the draws
+are exactly those of a run before collisions were checked. The sim suites' paths are drawn as before.
 """
 
 from __future__ import annotations
@@ -43,7 +59,8 @@ from robots.spatial import Pose, matrix_to_quat, quat_to_matrix, slerp
 from ..values import positive_int
 
 SIM_SUITES = ("sim-reach", "sim-path", "sim-singular")
-SUITES = ("reachable", "near-singular", "unreachable", "trajectory") + SIM_SUITES
+SCENE_SUITES = ("scene-table", "scene-shelf")  # point suites among obstacles (harness.task.scenes)
+SUITES = ("reachable", "near-singular", "unreachable", "trajectory") + SIM_SUITES + SCENE_SUITES
 DEFAULT_SUITES = ("reachable", "near-singular", "unreachable")
 STARTS = ("random", "home")
 
@@ -55,6 +72,12 @@ SINGULAR_NOISE = 0.02  # joint noise around a singular posture [rad]
 SINGULAR_THRESHOLD_FRACTION = 0.1  # threshold = this fraction of the median manipulability
 SINGULAR_TRIES = 30
 BOUNDARY_STEPS = 60  # gradient steps that take a "boundary" near-singular target to the reach
+MAX_DRAWS = 2000  # draws of a collision-free configuration before the last one is kept as it is
+SCENE_NEAR = 0.1  # scene-table: the configuration within this many reaches of an obstacle
+NEAR_LIMIT = 0.1  # scene-shelf: "near a limit" within this fraction of the joint's range
+NEAR_LIMIT_EVERY = 4  # scene-shelf: trials 3, 7, 11, ... are near a limit
+SHELF_TRIES = 40  # scene-shelf: target poses drawn before the trial settles for its best
+SHELF_SOLVES = 6  # scene-shelf: seeded solves per pose looking for a solution near a limit
 
 # Known singular postures of the built-in arms: label -> {joint index: value [rad]}.
 # Joints not named stay uniform random. "stretched" postures lie at the reach boundary.
@@ -80,6 +103,7 @@ class Trial:
         q0: the start configuration (dof,) [rad].
         kind: how the target was made (e.g. "elbow-stretched" in near-singular, "" otherwise).
         q_ref: the configuration the target was made from (dof,), or None (unreachable).
+        rejected: draws rejected as in collision for this trial (its target's configuration and its start).
     """
 
     robot: str
@@ -90,6 +114,7 @@ class Trial:
     q0: np.ndarray
     kind: str = ""
     q_ref: np.ndarray | None = field(default=None, compare=False)
+    rejected: int = field(default=0, compare=False)  # draws rejected as in collision (target and start)
 
     @property
     def target(self) -> Pose:
@@ -150,9 +175,38 @@ def _pose(kin, q) -> Pose:
     return Pose(p, R)
 
 
-def _start(robot, rng: np.random.Generator, start: str) -> np.ndarray:
+class Draws:
+    """Configurations drawn free of collisions (see the module): ``free(draw)`` calls ``draw()`` until its
+    configuration is free (at most ``MAX_DRAWS`` times; then the last is kept) and counts the rejections.
+    Without a collision model (or one of a robot without collision geometry) every draw is taken."""
+
+    def __init__(self, collision=None):
+        self.collision = collision if collision is not None and collision.active else None
+        self.rejected = 0
+
+    def __bool__(self) -> bool:
+        return self.collision is not None
+
+    def collides(self, q) -> bool:
+        return self.collision is not None and self.collision.collides(q)
+
+    def free(self, draw):
+        q = draw()
+        if self.collision is None:
+            return q
+        for _ in range(MAX_DRAWS - 1):
+            if not self.collision.collides(q):
+                return q
+            self.rejected += 1
+            q = draw()
+        return q
+
+
+def _start(robot, rng: np.random.Generator, start: str, draws: Draws | None = None) -> np.ndarray:
     if start == "home":
         return np.array(robot.home, dtype=float)
+    if draws:
+        return draws.free(lambda: robot.random_q(rng))
     return robot.random_q(rng)
 
 
@@ -229,13 +283,13 @@ def constants(robot) -> dict:
 
 # --- the suites -----------------------------------------------------------------------------
 
-def _reachable(robot, rng, srng, start):
+def _reachable(robot, rng, srng, start, draws=None):
     kin = _kin(robot)
-    q = robot.random_q(rng)
-    return (_pose(kin, q),), _start(robot, srng, start), "", q
+    q = draws.free(lambda: robot.random_q(rng)) if draws else robot.random_q(rng)
+    return (_pose(kin, q),), _start(robot, srng, start, draws), "", q
 
 
-def _near_singular(robot, rng, srng, start):
+def _near_singular(robot, rng, srng, start, draws=None):
     kin = _kin(robot)
     consts = constants(robot)
     thr = consts["singular_threshold"]
@@ -244,7 +298,10 @@ def _near_singular(robot, rng, srng, start):
     postures = None if robot.locked else SINGULAR_POSTURES.get(robot.name)
     best_q, best_m, label = None, math.inf, "min-manipulability"
     choices = (postures or ()) + (("boundary", None),)
-    for attempt in range(SINGULAR_TRIES):
+    best_label = label
+    for attempt in range(SINGULAR_TRIES if not draws else MAX_DRAWS):
+        if draws and attempt >= SINGULAR_TRIES and best_q is not None:
+            break  # the tries are spent and a free candidate was found
         q = robot.random_q(rng)
         label, joints = choices[int(rng.integers(len(choices)))]
         if joints is None:
@@ -256,13 +313,18 @@ def _near_singular(robot, rng, srng, start):
             for j, v in joints.items():
                 q[j] = v + rng.uniform(-noise, noise)
             q = np.clip(q, lo, hi)
+        if draws and draws.collides(q):
+            draws.rejected += 1
+            continue
         m = kin.manipulability(q)
         if m < best_m:
             best_q, best_m, best_label = q, m, label
         if m <= thr:
             break
+    if best_q is None:  # no free candidate in MAX_DRAWS: the last one, as it is
+        best_q = q
     label = best_label
-    return (_pose(kin, best_q),), _start(robot, srng, start), label, best_q
+    return (_pose(kin, best_q),), _start(robot, srng, start, draws), label, best_q
 
 
 def _stretch(kin, q, center, lo, hi, steps: int = BOUNDARY_STEPS) -> np.ndarray:
@@ -280,7 +342,7 @@ def _stretch(kin, q, center, lo, hi, steps: int = BOUNDARY_STEPS) -> np.ndarray:
     return q
 
 
-def _unreachable(robot, rng, srng, start):
+def _unreachable(robot, rng, srng, start, draws=None):
     kin = _kin(robot)
     consts = constants(robot)
     pos_rows = [r for r in robot.task_rows if r < 3]
@@ -299,14 +361,21 @@ def _unreachable(robot, rng, srng, start):
             if r not in pos_rows:
                 p[r] = p_home[r]
     _, R = kin.fk(robot.random_q(rng))
-    return (Pose(p, R),), _start(robot, srng, start), f"{f * 100:.0f}%", None
+    return (Pose(p, R),), _start(robot, srng, start, draws), f"{f * 100:.0f}%", None
 
 
-def _trajectory(robot, rng, srng, start):
+def _trajectory(robot, rng, srng, start, draws=None):
     kin = _kin(robot)
     lo, hi = robot.joint_limits[:, 0], robot.joint_limits[:, 1]
-    keys = [robot.random_q(rng)]
-    for _ in range(TRAJ_KEYFRAMES - 1):
+    if draws:
+        keys = [draws.free(lambda: robot.random_q(rng))]
+        for _ in range(TRAJ_KEYFRAMES - 1):
+            prev = keys[-1]
+            keys.append(draws.free(lambda: np.clip(prev + rng.uniform(-TRAJ_KEY_STEP, TRAJ_KEY_STEP, robot.dof),
+                                                   lo, hi)))
+    else:
+        keys = [robot.random_q(rng)]
+    for _ in range(TRAJ_KEYFRAMES - 1 if not draws else 0):
         keys.append(np.clip(keys[-1] + rng.uniform(-TRAJ_KEY_STEP, TRAJ_KEY_STEP, robot.dof), lo, hi))
     poses = [_pose(kin, q) for q in keys]
     frames = [poses[0]]
@@ -315,7 +384,101 @@ def _trajectory(robot, rng, srng, start):
         for k in range(1, TRAJ_FRAMES_PER_SEGMENT + 1):
             t = k / TRAJ_FRAMES_PER_SEGMENT
             frames.append(Pose(a.p + t * (b.p - a.p), quat_to_matrix(slerp(qa, qb, t))))
-    return tuple(frames), _start(robot, srng, start), "", keys[0]
+    return tuple(frames), _start(robot, srng, start, draws), "", keys[0]
+
+
+def _scene_table(robot, rng, srng, start, draws=None):
+    """A free configuration within SCENE_NEAR reaches of the table or the wall (see the module)."""
+    kin = _kin(robot)
+    cm = draws.collision if draws else None
+    near = SCENE_NEAR * constants(robot)["reach"]
+    q = robot.random_q(rng)
+    best, best_d = q, np.inf
+    for _ in range(MAX_DRAWS):
+        if cm is None:
+            break
+        if not cm.collides(q):
+            d = cm.scene_distance(q)
+            if d < best_d:
+                best, best_d = q, d
+            if d <= near:
+                break
+        draws.rejected += 1
+        q = robot.random_q(rng)
+    else:
+        q = best
+    c = cm.check(q) if cm is not None else None
+    kind = f"near {c.closest[1].removeprefix('scene/')}" if c is not None and c.closest[1].startswith("scene/") else ""
+    return (_pose(kin, q),), _start(robot, srng, start, draws), kind, q
+
+
+def _limit_margin(robot, q) -> tuple[float, int]:
+    """(the smallest distance of a joint from a limit as a fraction of its range, that joint)."""
+    lo, hi = robot.joint_limits[:, 0], robot.joint_limits[:, 1]
+    f = np.minimum(q - lo, hi - q) / (hi - lo)
+    f[np.asarray(robot.continuous, dtype=bool)] = np.inf  # a continuous joint has no limit to be near
+    j = int(np.argmin(f))
+    return float(f[j]), j
+
+
+def _shelf_solver():
+    import solvers
+
+    return solvers.make("lm-fast", collision_free=True)
+
+
+def _scene_shelf(robot, rng, srng, start, draws=None, index=0):
+    """A pose inside bin (index mod bins), the tool pointing in, solved free of collisions (see the module)."""
+    from . import scenes
+
+    sc = scenes.scene("shelf", robot)
+    cached = getattr(robot, "_ikbench_shelf", None)
+    if cached is None:  # a kinematics of its own (its collision model is the shelf's) and the solver
+        cached = (robot.kinematics(), _shelf_solver())
+        try:
+            robot._ikbench_shelf = cached
+        except AttributeError:
+            pass
+    kin, solver = cached
+    kin.collision = draws.collision if draws else robot.collision_model(sc).copy()
+    b = index % len(sc.bins)
+    lo_b, hi_b = sc.bins[b]
+    margin = 0.15 * (hi_b - lo_b)
+    near_limit = index % NEAR_LIMIT_EVERY == NEAR_LIMIT_EVERY - 1
+    planar = tuple(robot.task_rows) == (0, 1)
+    best = None  # (score, q, label): the most suitable solution found
+    for _ in range(SHELF_TRIES):
+        p = rng.uniform(lo_b + margin, hi_b - margin)
+        if planar:
+            p[2] = kin.fk(robot.home)[0][2]
+        z = np.asarray(sc.approach, float)
+        x = np.cross(z, [0.0, 0.0, 1.0]) if abs(z[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        x /= np.linalg.norm(x)
+        ang = rng.uniform(-np.pi, np.pi)
+        x = np.cos(ang) * x + np.sin(ang) * np.cross(z, x)
+        R = np.column_stack((x, np.cross(z, x), z))
+        found = []
+        for k in range(SHELF_SOLVES if near_limit else 1):
+            res = solver.solve(kin, Pose(p, R), robot.random_q(rng), 1e-4, 1e-3, 2000,
+                               seed=int(rng.integers(0, 2**62)))
+            if res.success and not (draws and draws.collides(res.q)):
+                found.append(np.array(res.q, dtype=float))
+        if draws:
+            draws.rejected += 0 if found else 1
+        for q in found:
+            f, j = _limit_margin(robot, q)
+            score = f if near_limit else 0.0
+            label = f"bin {b}" + (f", near a limit ({robot.joint_names[j]} at {100 * f:.0f}% of its range)"
+                                  if near_limit and f <= NEAR_LIMIT else "")
+            if best is None or score < best[0]:
+                best = (score, q, label)
+        if best is not None and (not near_limit or best[0] <= NEAR_LIMIT):
+            break
+    if best is None:  # no collision-free solution inside this bin: a free configuration as in scene-table
+        targets, q0, kind, q = _scene_table(robot, rng, srng, start, draws)
+        return targets, q0, f"bin {b} unreachable here; {kind}".rstrip("; "), q
+    q = best[1]
+    return (_pose(_kin(robot), q),), _start(robot, srng, start, draws), best[2], q
 
 
 def _sim_path(robot, rng, srng, start, index):
@@ -334,10 +497,25 @@ def _sim_singular(robot, rng, srng, start, index):
 
 _INDEXED = {"sim-path": _sim_path, "sim-singular": _sim_singular}  # makers that take the trial index
 _MAKERS = {"sim-reach": _reachable, "reachable": _reachable, "near-singular": _near_singular, "unreachable": _unreachable,
-           "trajectory": _trajectory}
+           "trajectory": _trajectory, "scene-table": _scene_table}
 
 
-def trial(name: str, robot, index: int, seed: int, start: str = "random") -> Trial:
+def scene_of(name: str) -> str | None:
+    """The scene a suite runs in ("table", "shelf"), or None."""
+    return name[len("scene-"):] if name in SCENE_SUITES else None
+
+
+def collision_model(name: str, robot):
+    """The collision model suite ``name`` draws and checks with: the robot's own, with the suite's scene."""
+    sc = scene_of(name)
+    if sc is None:
+        return robot.collision_model()
+    from . import scenes
+
+    return robot.collision_model(scenes.scene(sc, robot))
+
+
+def trial(name: str, robot, index: int, seed: int, start: str = "random", collision=None) -> Trial:
     """Trial ``index`` of suite ``name`` on ``robot`` for the run seed ``seed``.
 
     Args:
@@ -346,6 +524,9 @@ def trial(name: str, robot, index: int, seed: int, start: str = "random") -> Tri
         index: the trial's index (>= 0).
         seed: the run seed.
         start: "random" or "home".
+        collision: a collision model to draw free configurations with (see the module), or None for
+            the draws of a run without collision checks. A scene suite always draws with its scene's
+            (:func:`collision_model`): its targets are placed among the obstacles.
     """
     check_suite(name)
     check_start(start)
@@ -353,16 +534,21 @@ def trial(name: str, robot, index: int, seed: int, start: str = "random") -> Tri
         raise InputError(f"trial index must be >= 0, got {index}")
     tseed = trial_seed(seed, robot.name, name, index)
     rng, srng = _streams(tseed)
+    if name in SCENE_SUITES and collision is None:
+        collision = collision_model(name, robot)
+    draws = Draws(collision)
     if name in _INDEXED:
         targets, q0, kind, q_ref = _INDEXED[name](robot, rng, srng, start, index)
+    elif name == "scene-shelf":
+        targets, q0, kind, q_ref = _scene_shelf(robot, rng, srng, start, draws, index)
     else:
-        targets, q0, kind, q_ref = _MAKERS[name](robot, rng, srng, start)
+        targets, q0, kind, q_ref = _MAKERS[name](robot, rng, srng, start, draws)
     q0 = np.asarray(q0, dtype=float)
     q0.setflags(write=False)
-    return Trial(robot.name, name, int(index), tseed, targets, q0, kind, q_ref)
+    return Trial(robot.name, name, int(index), tseed, targets, q0, kind, q_ref, draws.rejected)
 
 
-def make(name: str, robot, n: int, seed: int = 0, start: str = "random") -> list[Trial]:
+def make(name: str, robot, n: int, seed: int = 0, start: str = "random", collision=None) -> list[Trial]:
     """The first ``n`` trials of suite ``name`` on ``robot`` (a list; see :func:`trial`).
 
     Raises:
@@ -371,7 +557,12 @@ def make(name: str, robot, n: int, seed: int = 0, start: str = "random") -> list
     """
     check_suite(name)
     check_start(start)
-    return [trial(name, robot, i, seed, start) for i in range(positive_int("n", n))]
+    return [trial(name, robot, i, seed, start, collision) for i in range(positive_int("n", n))]
+
+
+def is_scene(name: str) -> bool:
+    """Whether suite ``name`` places its targets among a scene's obstacles."""
+    return name in SCENE_SUITES
 
 
 def is_sim(name: str) -> bool:

@@ -22,6 +22,12 @@ Settings and why:
   with dt=1 jumps into joint limits, where the limited QP then stalls; damping shortens
   the jump. It is the same regularisation as DLS with lambda = 0.1.) A failed QP ends the
   solve with status "error".
+- ``avoid_collisions``: mink's own ``CollisionAvoidanceLimit`` joins the limits, on the pairs of the
+  robot's collision model (``kin.collision``: its self pairs and the scene's obstacles), with mink's gain
+  0.85, ``collision_margin`` its minimum distance and ``collision_detect`` its detection distance; the
+  configuration is then built on the collision model's MjModel (the robot's joints and site, plus the
+  geoms), once per collision model. Its distance queries run inside the timed loop, as mink's user runs
+  them.
 - What is timed (:meth:`MinkIK.prepare`): setting the start, ``set_target`` and the QP loop
   (:func:`solvers.peers._common.integrate_qp`, the user's code around mink). The FrameTask and
   the limit are built once per robot, the target's ``SE3`` before the call, the answer's MuJoCo FK
@@ -30,7 +36,9 @@ Settings and why:
 
 from __future__ import annotations
 
+import weakref
 
+import mujoco
 import numpy as np
 
 
@@ -39,14 +47,20 @@ from ._common import PeerSolver, integrate_qp, result, unbounded_reason
 
 
 class _Model:
-    def __init__(self, robot):
+    def __init__(self, robot, collision=None, margin=0.005, detect=0.05):
         import mink
 
         self.mink = mink
-        self.configuration = mink.Configuration(robot.model)
-        self.limit = mink.ConfigurationLimit(robot.model)
+        model = robot.model if collision is None else collision.model
+        self.configuration = mink.Configuration(model)
+        self.limit = mink.ConfigurationLimit(model)
+        self.limits = [self.limit]
+        if collision is not None:
+            pairs = [([int(a)], [int(b)]) for a, b in list(collision.self_pairs) + list(collision.env_pairs)]
+            self.limits.append(mink.CollisionAvoidanceLimit(model, pairs, minimum_distance_from_collisions=margin,
+                                                            collision_detection_distance=detect))
         self.qsel = np.asarray(robot.qpos_adr)
-        self.site = robot.site_id
+        self.site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, robot.ee_site)
         self.ee = robot.ee_site
         self.task = mink.FrameTask(self.ee, "site", position_cost=1.0,
                                    orientation_cost=0.0 if robot.position_only else 1.0, gain=1.0, lm_damping=0.0)
@@ -62,6 +76,10 @@ class MinkIK(PeerSolver):
     MODULES = ("mink", "daqp")
     PARAMS = {
         "damping": Param(1e-2, positive, "> 0", "Levenberg-Marquardt damping of the QP's Hessian"),
+        "avoid_collisions": Param(False, lambda x: isinstance(x, bool), "True or False",
+                                  "add mink's CollisionAvoidanceLimit on the pairs of kin.collision"),
+        "collision_margin": Param(0.005, positive, "> 0 [m]", "mink's minimum_distance_from_collisions"),
+        "collision_detect": Param(0.05, positive, "> 0 [m]", "mink's collision_detection_distance"),
     }
 
     def _build(self, robot):
@@ -77,8 +95,19 @@ class MinkIK(PeerSolver):
             return False, why
         return True, ""
 
+    def _collision_model_for(self, kin):
+        """The mink model on the collision model of ``kin`` (with its scene), built once per collision model."""
+        cm = kin.collision
+        cache = self.__dict__.setdefault("_by_collision", weakref.WeakKeyDictionary())
+        m = cache.get(cm)
+        if m is None:
+            self.model_for(kin)  # imports mink (or says how to install it)
+            m = cache[cm] = _Model(kin.robot, cm, self.collision_margin, self.collision_detect)
+        return m
+
     def prepare(self, kin, target, q0, tol_pos=1e-4, tol_rot=1e-3, max_iters=200, *, seed=None, record=True):
-        m = self.model_for(kin)
+        use = self.avoid_collisions and kin.collision.active
+        m = self._collision_model_for(kin) if use else self.model_for(kin)
         mink = m.mink
         conf = m.configuration
         lo, hi = kin.joint_limits[:, 0], kin.joint_limits[:, 1]
@@ -90,7 +119,7 @@ class MinkIK(PeerSolver):
         T[:3, :3] = target.R
         T[:3, 3] = target.p
         goal = mink.SE3.from_matrix(T)
-        tasks, limits = [task], [m.limit]
+        tasks, limits = [task], m.limits
         xpos, xmat = conf.data.site_xpos[m.site], conf.data.site_xmat[m.site]
         solve_ik, damping, failures = mink.solve_ik, self.damping, m.failures
 
