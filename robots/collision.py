@@ -357,9 +357,16 @@ class CollisionModel:
 
     def scene_distance(self, q) -> float:
         """The signed distance of the robot to the scene's nearest obstacle [m] (DISTMAX without a scene)."""
+        return self.nearest_obstacle(q)[1]
+
+    def nearest_obstacle(self, q) -> tuple[str, float]:
+        """(the name of the scene's obstacle nearest the robot, without ``scene/``; its signed distance [m]);
+        ("", DISTMAX) without a scene."""
         if not (self.active and len(self.env_pairs)):
-            return DISTMAX
-        return float(np.min(self._distances(q, self.env_pairs, DISTMAX)))
+            return "", DISTMAX
+        d = self._distances(q, self.env_pairs, DISTMAX)
+        k = int(np.argmin(d))
+        return self._names[self.env_pairs[k, 1]].removeprefix(SCENE_PREFIX), float(d[k])
 
     def constraints(self, q, detect: float, margin: float):
         """Linearised distance constraints of the pairs nearer than ``detect`` [m] at q, for a velocity QP.

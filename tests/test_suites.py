@@ -156,8 +156,8 @@ def test_bad_suite_start_and_n_raise_project_errors(loaded):
     r = loaded["panda"]
     with pytest.raises(UnknownNameError) as e:
         suites.make("reachble", r, 3)
-    assert str(e.value) == ("unknown suite 'reachble'; known: near-singular, reachable, sim-path, sim-reach, sim-singular, trajectory, "
-                                  "unreachable; "
+    assert str(e.value) == ("unknown suite 'reachble'; known: near-singular, reachable, scene-shelf, scene-table, sim-path, "
+                            "sim-reach, sim-singular, trajectory, unreachable; "
                             "did you mean 'reachable'?")
     with pytest.raises(UnknownNameError) as e:
         suites.make("reachable", r, 3, start="hom")

@@ -66,8 +66,8 @@ def test_a_fresh_run_verifies(fresh, capsys):
 
 
 def test_the_stored_answer_is_the_trial_and_its_verdict(fresh):
-    """target and q_start are the trial's own (what the suite draws for its seed); q_answer gives the
-    recorded errors by FK."""
+    """target and q_start are the trial's own (what the suite draws for its seed, free of collisions); q_answer
+    gives the recorded errors by FK."""
     header, rows = _rows(fresh / "trials.csv")
     robot = robots.load("panda")
     kin = robot.kinematics()
@@ -76,7 +76,7 @@ def test_the_stored_answer_is_the_trial_and_its_verdict(fresh):
         v = dict(zip(header, r))
         if v["robot"] != "panda" or v["q_answer"] == "":
             continue
-        t = suites.trial(v["suite"], robot, int(v["trial"]), 4)
+        t = suites.trial(v["suite"], robot, int(v["trial"]), 4, "random", robot.collision_model())  # drawn free
         assert np.array_equal(vector_of(v["q_start"]), t.q0)
         assert np.array_equal(vector_of(v["target"]), np.concatenate((t.target.p, t.target.R.ravel())))
         p, _ = kin.fk(vector_of(v["q_answer"]))

@@ -7,6 +7,10 @@ into DIR and writes the figures beside them:
   interquartile band per solver, log scale, one panel per robot (from ``histories.csv``).
 - ``speed_success.png``: median time per solve (log x) against success rate with its 95 %
   Wilson interval, one point per solver, one panel per robot and suite (from ``summary.csv``).
+- ``collision_success.png``: beside it, the collision-free success rate (pose, limits and no collision)
+  against the median time of the collision-free successes, per solver, one panel per robot (the point
+  suites pooled, the unreachable one left out), each point joined to the solver's success without the
+  collision part, so the drop is what collisions cost (from ``trials.csv``).
 - ``singularity.png``: the largest joint step against manipulability per solver, along the
   trajectory suite (``frames.csv``) and the near-singular suite (``trials.csv``).
 - ``sim_singular.png``: through each arm's first singular crossing (sim-singular episode 0), the
@@ -383,6 +387,68 @@ def speed_success_figure(run: RunData) -> Figure:
     return fig
 
 
+def collision_success_figure(run: RunData) -> Figure:
+    """Collision-free success against time per solver, one panel per robot (see the module docstring).
+
+    Collision-free: the trial succeeded with ``collision_ok`` not 0 (its answer free of collisions; a robot
+    without a collision model counts its successes); with the run's ``--allow-collisions`` a success in
+    collision is not one here. The hollow marker is the success without the collision part (pose and
+    limits: ``pose_ok`` and no limit violation), the solid one the collision-free success with its Wilson
+    interval, at the median time of those successes.
+    """
+    from ..rundir.stats import wilson
+
+    t = run.trials
+    t = t[~t["suite"].isin(NO_SPEED_SUITES) & (t["suite"] != "trajectory")]
+    if t.empty or "collision_ok" not in t:
+        raise RunError(f"no point suites in {str(run.dir)!r}; the collision figure is of solves")
+    t = t.copy()
+    for c in ("success", "pose_ok", "collision_ok", "limit_violation", "time_s"):
+        t[c] = pd.to_numeric(t[c], errors="coerce")
+    if t["collision_ok"].notna().sum() == 0:
+        raise RunError(f"no robot of {str(run.dir)!r} has a collision model")
+    within = t["limit_violation"].fillna(np.inf) <= 1e-9
+    t["plain"] = (t["pose_ok"] == 1) & within  # the success rule without its collision part
+    t["free"] = t["plain"] & (t["collision_ok"] != 0)
+    robots_ = [r for r in run.robots if r in set(t["robot"])]
+    colours = solver_colours(run.solvers)
+    fig, axes = _grid(1, len(robots_), len(run.solvers), sharey=True)
+    used = []
+    for c, robot in enumerate(robots_):
+        ax = axes[0, c]
+        ax.set_xscale("log")
+        ax.set_ylim(-0.04, 1.04)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.set_title(f"{robot} — {', '.join(x for x in ordered_suites(t[t['robot'] == robot]['suite']))}", fontsize=9)
+        ax.set_xlabel("median time of a collision-free success [s]")
+        if c == 0:
+            ax.set_ylabel("collision-free success rate (95 % Wilson interval)")
+        times = []
+        for solver, g in t[t["robot"] == robot].groupby("solver", sort=True):
+            n, k, k0 = len(g), int(g["free"].sum()), int(g["plain"].sum())
+            tm = g.loc[g["free"], "time_s"].median() if k else math.nan
+            if not (math.isfinite(tm) and tm > 0):
+                continue
+            lo, hi = wilson(k, n)
+            col = colours[solver]
+            ax.plot([tm, tm], [k0 / n, k / n], color=col, alpha=0.5, linewidth=1)
+            ax.plot([tm], [k0 / n], marker="o", markerfacecolor="none", color=col, markersize=6)
+            ax.errorbar([tm], [k / n], yerr=[[k / n - lo], [hi - k / n]], fmt="o", color=col, markersize=6,
+                        capsize=3, elinewidth=1.2)
+            ax.annotate(solver, (tm, k / n), textcoords="offset points", xytext=(5, -9), fontsize=7, color=col)
+            times.append(tm)
+            if solver not in used:
+                used.append(solver)
+        if not times:
+            _empty(ax, "no collision-free success")
+            continue
+        _log_axis(ax, "x", pd.Series(times))
+    fig.suptitle("Collision-free success against time (hollow: success ignoring collisions; top left is best)",
+                 fontsize=12)
+    _legend(fig, colours, sorted(used))
+    return fig
+
+
 # ------------------------------------------------------------------------------------------------
 # singularity behaviour
 
@@ -564,6 +630,7 @@ def sim_path_figure(run: RunData) -> Figure:
 FIGURES = {
     "convergence.png": convergence_figure,
     "speed_success.png": speed_success_figure,
+    "collision_success.png": collision_success_figure,
     "singularity.png": singularity_figure,
     "sim_singular.png": sim_singular_figure,
     "sim_path.png": sim_path_figure,

@@ -2,8 +2,8 @@
 
 A scene is a set of boxes in the world frame (:class:`robots.collision.Scene`, an MJCF document by
 ``scene.mjcf()``), sized from the arm's reach r and shoulder point c (:func:`harness.task.suites.constants`)
-and standing on the plane of its base (the lowest point of the geometry fixed to the world, else the base
-frame's origin):
+and standing on the plane of its base (the lowest point of the geometry fixed to the world or turning on it,
+else the base frame's origin):
 
 - ``table``: a table top under the arm (3 r across, its top 1 mm below the base) and a wall beside it, at
   0.5 r from the shoulder along +y, 2 r high;
@@ -26,7 +26,7 @@ from robots.errors import UnknownNameError
 SCENES = ("table", "shelf")
 GAP = 1e-3  # [m] between the base and the table top
 TABLE_THICKNESS = 0.04  # [m]
-WALL_OFFSET = 0.5  # reaches from the shoulder to the wall, along +y
+WALL_OFFSET = 0.75  # reaches from the shoulder to the wall, along +y (clear of the built-in arms at home)
 SHELF_OFFSET = 0.45  # reaches from the shoulder to the shelf's open front, along +x
 BIN = (0.3, 0.3, 0.24)  # a bin's inner depth (x), width (y), height (z) [reaches]
 WOOD = (0.62, 0.48, 0.33, 1.0)
@@ -34,8 +34,8 @@ WALL = (0.75, 0.75, 0.72, 1.0)
 
 
 def base_height(robot) -> float:
-    """The lowest point [m] of the robot's collision geometry fixed to the world at home, else the z of the
-    base frame (0)."""
+    """The lowest point [m] at home of the robot's collision geometry fixed to the world or on the first
+    link (which turns on the base), else the z of the base frame (0)."""
     spec, _ = robot.collision_spec()
     if spec is None:
         return 0.0
@@ -45,7 +45,8 @@ def base_height(robot) -> float:
     mujoco.mj_kinematics(m, d)
     zs = []
     for g in range(m.ngeom):
-        if int(m.body_weldid[m.geom_bodyid[g]]) != 0 or not (m.geom_contype[g] or m.geom_conaffinity[g]):
+        w = int(m.body_weldid[m.geom_bodyid[g]])
+        if int(m.body_weldid[m.body_parentid[w]]) != 0 or not (m.geom_contype[g] or m.geom_conaffinity[g]):
             continue
         c, h = m.geom_aabb[g, :3], m.geom_aabb[g, 3:]
         R = d.geom_xmat[g].reshape(3, 3)

@@ -30,7 +30,8 @@ Scene suites, point suites among obstacles attached to the arm and scaled to its
     scene-table: a table under the arm and a wall beside it; the target is the FK of a configuration
         free of collisions within ``SCENE_NEAR`` reaches of an obstacle.
     scene-shelf: a shelf of bins in front of the arm; the target a point inside a bin (trial index mod
-        the bins) with the tool axis pointing into it, solved collision-free by lm-fast from seeded starts;
+        the bins) with the tool axis pointing into it, solved collision-free by lm-fast (``SHELF_SEARCHES``
+        searches from seeded starts);
         every ``NEAR_LIMIT_EVERY``-th trial a solution with a joint within ``NEAR_LIMIT`` of its range
         from a limit.
 
@@ -76,8 +77,9 @@ MAX_DRAWS = 2000  # draws of a collision-free configuration before the last one 
 SCENE_NEAR = 0.1  # scene-table: the configuration within this many reaches of an obstacle
 NEAR_LIMIT = 0.1  # scene-shelf: "near a limit" within this fraction of the joint's range
 NEAR_LIMIT_EVERY = 4  # scene-shelf: trials 3, 7, 11, ... are near a limit
-SHELF_TRIES = 40  # scene-shelf: target poses drawn before the trial settles for its best
+SHELF_TRIES = 60  # scene-shelf: target poses drawn before the trial settles for its best
 SHELF_SOLVES = 6  # scene-shelf: seeded solves per pose looking for a solution near a limit
+SHELF_SEARCHES = 20  # scene-shelf: lm-fast's searches (of 100 iterations) per solve
 
 # Known singular postures of the built-in arms: label -> {joint index: value [rad]}.
 # Joints not named stay uniform random. "stretched" postures lie at the reach boundary.
@@ -407,8 +409,7 @@ def _scene_table(robot, rng, srng, start, draws=None):
         q = robot.random_q(rng)
     else:
         q = best
-    c = cm.check(q) if cm is not None else None
-    kind = f"near {c.closest[1].removeprefix('scene/')}" if c is not None and c.closest[1].startswith("scene/") else ""
+    kind = f"near the {cm.nearest_obstacle(q)[0]}" if cm is not None else ""
     return (_pose(kin, q),), _start(robot, srng, start, draws), kind, q
 
 
@@ -424,7 +425,7 @@ def _limit_margin(robot, q) -> tuple[float, int]:
 def _shelf_solver():
     import solvers
 
-    return solvers.make("lm-fast", collision_free=True)
+    return solvers.make("lm-fast", collision_free=True).for_searches(SHELF_SEARCHES, 100)
 
 
 def _scene_shelf(robot, rng, srng, start, draws=None, index=0):
@@ -459,7 +460,7 @@ def _scene_shelf(robot, rng, srng, start, draws=None, index=0):
         R = np.column_stack((x, np.cross(z, x), z))
         found = []
         for k in range(SHELF_SOLVES if near_limit else 1):
-            res = solver.solve(kin, Pose(p, R), robot.random_q(rng), 1e-4, 1e-3, 2000,
+            res = solver.solve(kin, Pose(p, R), robot.random_q(rng), 1e-4, 1e-3, 100 * SHELF_SEARCHES,
                                seed=int(rng.integers(0, 2**62)))
             if res.success and not (draws and draws.collides(res.q)):
                 found.append(np.array(res.q, dtype=float))
