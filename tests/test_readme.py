@@ -273,6 +273,15 @@ def check_sim_singular(p, out):
     assert demand["pinv"] > 1.0 > demand["dls"]  # episode 0 is the wrist crossing
 
 
+def check_collisions(p, out):
+    r = rows(out / "trials.csv")
+    assert {x["suite"] for x in r} == {"reachable", "scene-table", "scene-shelf"}
+    assert all(x["collision_ok"] in ("0", "1") for x in r)
+    assert not [x for x in r if x["success"] == "1" and x["collision_ok"] == "0"]
+    assert not [x for x in r if x["solver"] == "lm-fast(collision_free=true)" and x["collision_ok"] == "0"
+                and x["pose_ok"] == "1" and x["status"] == "converged"]
+
+
 # Each command the README's ```sh blocks show (the part after `pip install ... &&` too), how it is
 # run here, and what is checked. "{out}" is a fresh directory; "<stamp>" a small finished run.
 COVERED = {
@@ -290,6 +299,9 @@ COVERED = {
     "ikbench run --config bench.toml": (("--n", "2", "--suites", "reachable", "--workers", "1", "--no-progress",
                                          "--out", "{out}"), check_bench_file, False),
     "ikbench list --params dls": ((), check_params, False),
+    "ikbench run --robots panda,ur5e --solvers lm-fast,'lm-fast(collision_free=true)' --suites "
+    "reachable,scene-table,scene-shelf --n 50":
+        (("--n", "3", "--workers", "1", "--no-progress", "--out", "{out}"), check_collisions, False),
     # --protocol single: dls's failing trials would take a hundred searches each under the default
     "ikbench run --solvers 'dls(damping=0.02),dls(damping=0.2),lm-fast' --robots panda --quick":
         (("--suites", "reachable", "--protocol", "single", "--workers", "1", "--no-progress", "--out", "{out}"),
