@@ -19,9 +19,11 @@ obstacles (:class:`Scene`) added to its world body, and one MjData of its own. W
   links welded to the world stand on the table by construction).
 
 The query is MuJoCo's own ``mj_geomDistance`` on the non-excluded pairs alone, after ``mj_kinematics``:
-no contact forces, no broad phase over pairs that cannot meet. A configuration is in collision when
-some pair's signed distance is negative (penetration); ``min_distance`` is the signed distance of the
-closest pair (bounded above by ``DISTMAX``).
+no contact forces. A pair whose bounding spheres (``geom_rbound``) are apart cannot penetrate, and its
+distance is at least theirs, so the exact query runs only on the pairs whose spheres overlap, then on
+the others in the order of their spheres' distance while that is below the closest found. A
+configuration is in collision when some pair's signed distance is negative (penetration);
+``min_distance`` is the signed distance of the closest pair (bounded above by ``DISTMAX``).
 
 The model is separate from ``robot.model`` (the kinematics and the physics), so that checking
 collisions changes nothing the solvers or the simulation compute.
@@ -41,6 +43,7 @@ from .errors import ModelError
 DISTMAX = 10.0  # [m] distances are computed up to this; a larger one is reported as DISTMAX
 SCENE_PREFIX = "scene/"  # the names of a scene's geoms in a collision model
 SAMPLES = 20_000  # configurations :func:`sample_pairs` draws to find the pairs that never (or always) meet
+SPHERES_FROM = 12  # pairs from which the bounding spheres filter them (below, numpy costs more than it saves)
 
 
 @dataclass(frozen=True)
@@ -298,6 +301,11 @@ class CollisionModel:
         self.excluded = {r: sorted("-".join(_body_name(m, b) for b in k) for k in v) for r, v in why.items()}
         self.self_pairs.setflags(write=False)
         self.env_pairs.setflags(write=False)
+        self._pairs = np.concatenate((self.self_pairs, self.env_pairs)).astype(int)
+        self._is_env = np.arange(len(self._pairs)) >= len(self.self_pairs)
+        self._rsum = m.geom_rbound[self._pairs[:, 0]] + m.geom_rbound[self._pairs[:, 1]]
+        self._p0, self._p1 = self._pairs[:, 0].copy(), self._pairs[:, 1].copy()
+        self._pair_list = [(int(a), int(b), bool(e)) for (a, b), e in zip(self._pairs, self._is_env)]
         self._fromto = np.zeros(6)
         self._names = names
 
@@ -321,6 +329,12 @@ class CollisionModel:
         m, d = self.model, self.data
         return np.array([mujoco.mj_geomDistance(m, d, int(a), int(b), distmax, None) for a, b in pairs])
 
+    def _sphere_gaps(self) -> np.ndarray:
+        """Per pair, the distance of the bounding spheres (a lower bound of the pair's distance)."""
+        x = self.data.geom_xpos
+        diff = x[self._p0] - x[self._p1]
+        return np.sqrt((diff * diff).sum(axis=1)) - self._rsum
+
     def collides(self, q) -> bool:
         """Whether q penetrates itself or the scene (cheaper than :meth:`check`: it stops at the first pair)."""
         if not self.active:
@@ -328,10 +342,12 @@ class CollisionModel:
         self._set(q)
         m, d = self.model, self.data
         geom_distance = mujoco.mj_geomDistance
-        for pairs in (self.self_pairs, self.env_pairs):
-            for a, b in pairs:
-                if geom_distance(m, d, int(a), int(b), 0.0, None) < 0.0:
-                    return True
+        order = (range(len(self._pair_list)) if len(self._pair_list) < SPHERES_FROM
+                 else np.flatnonzero(self._sphere_gaps() < 0.0))
+        for k in order:
+            a, b, _ = self._pair_list[k]
+            if geom_distance(m, d, a, b, 0.0, None) < 0.0:
+                return True
         return False
 
     def check(self, q) -> Contact | None:
@@ -341,19 +357,28 @@ class CollisionModel:
         self._set(q)
         m, d = self.model, self.data
         geom_distance = mujoco.mj_geomDistance
-        best, closest = DISTMAX, (-1, -1)
-        self_min = env_min = DISTMAX
-        for pairs, is_env in ((self.self_pairs, False), (self.env_pairs, True)):
-            for a, b in pairs:
-                dist = geom_distance(m, d, int(a), int(b), DISTMAX, None)
-                if dist < best:
-                    best, closest = dist, (int(a), int(b))
+        pairs, plist = self._pairs, self._pair_list
+        best, closest = DISTMAX, -1
+        self_hit = env_hit = False
+        if len(plist) < SPHERES_FROM:
+            order, gaps = range(len(plist)), None
+        else:
+            gaps = self._sphere_gaps()
+            order = np.argsort(gaps, kind="stable").tolist()
+        for k in order:
+            if gaps is not None and gaps[k] >= best:
+                break  # no later pair can come closer
+            a, b, is_env = plist[k]
+            dist = geom_distance(m, d, a, b, DISTMAX, None)
+            if dist < best:
+                best, closest = dist, k
+            if dist < 0.0:
                 if is_env:
-                    env_min = min(env_min, dist)
+                    env_hit = True
                 else:
-                    self_min = min(self_min, dist)
-        names = ("", "") if closest[0] < 0 else (self._names[closest[0]], self._names[closest[1]])
-        return Contact(bool(self_min < 0.0), bool(env_min < 0.0), float(best), float(max(0.0, -best)), names)
+                    self_hit = True
+        names = ("", "") if closest < 0 else (self._names[pairs[closest, 0]], self._names[pairs[closest, 1]])
+        return Contact(self_hit, env_hit, float(best), float(max(0.0, -best)), names)
 
     def scene_distance(self, q) -> float:
         """The signed distance of the robot to the scene's nearest obstacle [m] (DISTMAX without a scene)."""
