@@ -303,7 +303,8 @@ def test_summary_columns_are_those_of_design_md():
         "robot", "solver", "family", "suite", "n", "success_rate", "success_ci_low", "success_ci_high", "pose_ok_rate",
         "iters_median", "searches_median", "time_median_s", "time_p95_s", "time_fail_median_s", "time_norm_median",
         "pos_err_median", "pos_err_p95", "pos_err_p99", "pos_err_excess_median", "rot_err_median", "rot_err_p95",
-        "rot_err_p99", "max_dq_norm_p95", "max_dq_raw_p95", "limit_violations", "branches", "solutions_median",
+        "rot_err_p99", "max_dq_norm_p95", "max_dq_raw_p95", "limit_violations", "collision_rate", "branches",
+        "solutions_median",
         "wrong_rate", "missing_rate",
         *(f"{c}_{s}" for c in ("sim_time_s", "steps", "track_err_max", "track_err_rms", "qd_demand_peak", "qd_peak",
                                "vel_limit_hits", "jerk_rms", "flips", "step_time_p50_s", "step_time_p99_s")

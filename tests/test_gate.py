@@ -136,7 +136,8 @@ def test_an_empty_measured_value_fails(tmp_path, capsys):
     ('[[rule]]\nsolver = "dsl"\nsuccess_rate = ">= 0.9"\n',
      "unknown solver 'dsl' in rule 1 of {rules}; known: {solvers}; did you mean 'dls'?"),
     ('[[rule]]\nsuite = "reachble"\nsuccess_rate = ">= 0.9"\n',
-     "unknown suite 'reachble' in rule 1 of {rules}; known: near-singular, reachable, sim-path, sim-reach, sim-singular, trajectory, unreachable; "
+     "unknown suite 'reachble' in rule 1 of {rules}; known: near-singular, reachable, scene-shelf, scene-table, sim-path, sim-reach, sim-singular, trajectory, "
+     "unreachable; "
      "did you mean 'reachable'?"),
     ('[[rule]]\nsuccess_rate = 0.9\n',
      "rule 1 of {rules}: success_rate = 0.9 must be a string like \">= 0.95\" or \"<= 1.25 * baseline\""),
@@ -155,7 +156,7 @@ def test_an_empty_measured_value_fails(tmp_path, capsys):
     ('[[rule]]\nsolver = "dls"\n', "rule 1 of {rules}: no metric to check; give one of n, success_rate, "
      "success_ci_low, success_ci_high, pose_ok_rate, iters_median, searches_median, time_median_s, time_p95_s, "
      "time_fail_median_s, time_norm_median, pos_err_median, pos_err_p95, pos_err_p99, pos_err_excess_median, "
-     "rot_err_median, rot_err_p95, rot_err_p99, max_dq_norm_p95, max_dq_raw_p95, limit_violations, branches, "
+     "rot_err_median, rot_err_p95, rot_err_p99, max_dq_norm_p95, max_dq_raw_p95, limit_violations, collision_rate, branches, "
      "solutions_median, wrong_rate, missing_rate, sim_time_s_median, sim_time_s_p95, steps_median, steps_p95, track_err_max_median, track_err_max_p95, "
      "track_err_rms_median, track_err_rms_p95, qd_demand_peak_median, qd_demand_peak_p95, qd_peak_median, "
      "qd_peak_p95, vel_limit_hits_median, vel_limit_hits_p95, jerk_rms_median, jerk_rms_p95, flips_median, "

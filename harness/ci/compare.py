@@ -94,7 +94,8 @@ from ..rundir.stats import mcnemar_exact, newcombe_drop_interval, paired_drop_in
 from .remeasure import DEFAULT_CONFIRM, check_attempts, reruns
 from .runs import FLOOR_METRIC, Run, load_run, same_trials, time_ratio
 # Arguments of `ikbench run` that change what is measured: runs that differ in any of them are not comparable.
-RULE_ARGS = ("n", "sim_n", "seed", "start", "protocol", "max_iters", "timeout", "tol_pos", "tol_rot", "sim")
+RULE_ARGS = ("n", "sim_n", "seed", "start", "protocol", "max_iters", "timeout", "tol_pos", "tol_rot", "sim",
+             "allow_collisions")
 PROTOCOL_ARGS = {"searches": ("searches",), "time": ("budget_ms",)}  # and those of its protocol
 
 DEFAULT_MAX_SLOWDOWN = 1.25
@@ -178,6 +179,8 @@ def rule_differences(base: Run, new: Run) -> list[str]:
     ab, an = base.meta.args, new.meta.args
     if not (ab and an):
         return []
+    # a run from before collisions were checked succeeded without them: it was made under --allow-collisions
+    ab, an = ({"allow_collisions": True, **a} for a in (ab, an))
     keys = RULE_ARGS + PROTOCOL_ARGS.get(ab.get("protocol"), ()) + tuple(
         k for k in PROTOCOL_ARGS.get(an.get("protocol"), ()) if k not in PROTOCOL_ARGS.get(ab.get("protocol"), ()))
     out = [f"{k} ({base.label} {ab[k]!r}, {new.label} {an[k]!r})" for k in keys

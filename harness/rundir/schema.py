@@ -32,8 +32,8 @@ SUMMARY_COLUMNS = ("robot", "solver", "family", "suite", "n", "success_rate", "s
                    "pose_ok_rate", "iters_median", "searches_median", "time_median_s", "time_p95_s",
                    "time_fail_median_s", "time_norm_median", "pos_err_median", "pos_err_p95", "pos_err_p99",
                    "pos_err_excess_median", "rot_err_median", "rot_err_p95", "rot_err_p99", "max_dq_norm_p95",
-                   "max_dq_raw_p95", "limit_violations", "branches", "solutions_median", "wrong_rate",
-                   "missing_rate", "collision_rate") + SIM_SUMMARY_COLUMNS
+                   "max_dq_raw_p95", "limit_violations", "collision_rate", "branches", "solutions_median",
+                   "wrong_rate", "missing_rate") + SIM_SUMMARY_COLUMNS
 HISTORY_COLUMNS = ("robot", "solver", "suite", "trial", "iter", "pos_err", "rot_err", "dq_norm")
 FRAME_COLUMNS = ("robot", "solver", "suite", "trial", "frame", "pos_err", "rot_err", "dq_norm", "manipulability",
                  "branch", "t_s", "qd_demand", "qd", "clipped", "step_time_s")  # the last five: sim suites only
