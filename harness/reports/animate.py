@@ -320,7 +320,10 @@ def arm_gif(run, robot_name: str, *, trial_index: int | None = None) -> bytes:
     name = animation_solver(run, robot_name)
     if trial_index is None:
         trial_index = animation_trial(run, robot_name, name)
-    trial = suites.trial("trajectory", robot, trial_index, seed, start if start in suites.STARTS else "random")
+    # the run's draws: free of collisions unless --allow-collisions (a run from before collisions were checked)
+    collision = None if meta.arg("allow_collisions", True) else robot.collision_model()
+    trial = suites.trial("trajectory", robot, trial_index, seed, start if start in suites.STARTS else "random",
+                         collision)
     spec = run_solvers(run).get(name, SolverSpec(name, name))
     qs, pe, re = track_trajectory(robot, trial, spec.make(), tol_pos, tol_rot, max_iters)
     idx = np.unique(np.linspace(0, len(qs) - 1, min(len(qs), MAX_FRAMES)).round().astype(int))
