@@ -13,12 +13,14 @@ solvers with what the CLI cannot say in a word::
     ee = "link6"
     home = [0, 0.3, -1.2, 0, 0.9, 0]  # or {joint2 = 0.3}
     lock = ["joint7"]                 # or {joint7 = 0.0}
+    srdf = "arm.srdf"                 # its disabled collision pairs are not checked
     [[solver]]
     label = "dls-0.05"                # its name in the CSVs (default: use)
     use = "dls"
     damping = 0.05                    # every other key is a parameter of the solver
 
-Model paths and ``package_path`` are taken from the file's folder. Every error is one line naming
+``allow_collisions = true`` is ``--allow-collisions``; a top-level ``srdf`` is ``--srdf``. Model paths,
+``package_path`` and SRDF paths are taken from the file's folder. Every error is one line naming
 the file and the key, as the CLI's name the option.
 """
 
