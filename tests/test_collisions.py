@@ -234,6 +234,9 @@ def test_allow_collisions_restores_the_old_figures(tmp_path):
     for a, b in zip(old, new):
         assert [a[c] for c in cols] == [b[c] for c in cols], (a["robot"], a["solver"], a["suite"], a["trial"])
     assert any(r["collision_ok"] == "0" for r in new)  # measured all the same
+    sim = [r for r in new if r["suite"] == "sim-reach"]
+    assert sim and all(r["collision_periods"] != "" and float(r["penetration_max"]) >= 0 for r in sim)
+    assert not [r for r in new if r["suite"] != "sim-reach" and r["collision_periods"] != ""]
     meta = json.loads((out / "run.json").read_text())
     assert meta["collisions"]["allow_collisions"] is True and "--allow-collisions" in meta["collisions"]["rule"]
 
@@ -491,3 +494,17 @@ def test_collision_figure(tmp_path):
     run(RunConfig(robots=("planar3",), solvers=("lm-fast", "dls"), suites=("reachable",), n=10), out, progress=False)
     made = plots.render_run(plots.load_run(out), animate=False)
     assert "collision_success.png" in made.files and made.files["collision_success.png"][:4] == b"\x89PNG"
+
+
+def test_benchfile_srdf_key(arm3):
+    """A benchmark file's [[robot]] srdf is taken from its folder and reaches the collision model; a missing
+    one is refused naming the key."""
+    from harness.cli import benchfile
+
+    (arm3 / "b.toml").write_text('[[robot]]\npath = "arm3.urdf"\nee = "tool"\nsrdf = "arm3.srdf"\n')
+    ref = benchfile.read(arm3 / "b.toml").robots[0]
+    assert ref.srdf == str((arm3 / "arm3.srdf").resolve())
+    assert ref.load().collision_model().excluded["SRDF"] == ["l1-l3"]
+    (arm3 / "c.toml").write_text('[[robot]]\npath = "arm3.urdf"\nee = "tool"\nsrdf = "none.srdf"\n')
+    with pytest.raises(robots.InputError, match="srdf: no such file"):
+        benchfile.read(arm3 / "c.toml")
