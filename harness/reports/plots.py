@@ -433,7 +433,8 @@ def collision_success_figure(run: RunData) -> Figure:
             col = colours[solver]
             ax.plot([tm, tm], [k0 / n, k / n], color=col, alpha=0.5, linewidth=1)
             ax.plot([tm], [k0 / n], marker="o", markerfacecolor="none", color=col, markersize=6)
-            ax.errorbar([tm], [k / n], yerr=[[k / n - lo], [hi - k / n]], fmt="o", color=col, markersize=6,
+            ax.errorbar([tm], [k / n], yerr=[[max(k / n - lo, 0.0)], [max(hi - k / n, 0.0)]], fmt="o", color=col,
+                        markersize=6,
                         capsize=3, elinewidth=1.2)
             ax.annotate(solver, (tm, k / n), textcoords="offset points", xytext=(5, -9), fontsize=7, color=col)
             times.append(tm)
