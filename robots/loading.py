@@ -144,15 +144,16 @@ def _urdf_velocities(root) -> dict[str, float]:
     return out
 
 
-def _with_visuals(root) -> str:
-    """The URDF text with a ``<mujoco><compiler discardvisual="false"/>`` so MuJoCo keeps its visuals."""
+def _with_visuals(root, visual: bool = True) -> str:
+    """The URDF text with a ``<mujoco><compiler discardvisual="false"/>`` so MuJoCo keeps its visuals
+    (``visual=False``: ``discardvisual="true"``, its ``<collision>`` elements alone), mesh paths kept."""
     ext = root.find("mujoco")
     if ext is None:
         ext = ET.SubElement(root, "mujoco")
     comp = ext.find("compiler")
     if comp is None:
         comp = ET.SubElement(ext, "compiler")
-    comp.set("discardvisual", "false")
+    comp.set("discardvisual", "false" if visual else "true")
     comp.set("strippath", "false")
     return ET.tostring(root, encoding="unicode")
 
@@ -659,7 +660,7 @@ def _ee_frame(spec: mujoco.MjSpec, ee_site: str, path: Path, urdf: bool, notes: 
 
 
 def compile_model(path: Path, ee_site: str, geometry: bool | None = None, package_path=None,
-                  lock=None) -> Compiled:
+                  lock=None, visual: bool = True) -> Compiled:
     """Read, adjust (see the module docstring) and compile an MJCF or URDF file.
 
     Args:
@@ -669,6 +670,8 @@ def compile_model(path: Path, ee_site: str, geometry: bool | None = None, packag
         package_path: where ``package://`` meshes are looked up (with ``geometry=True``).
         lock: joints to lock besides those off the chain: names (each locked by the same rule), or a
             mapping joint name -> value [rad or m].
+        visual: with ``geometry``, a URDF keeps its ``<visual>`` elements too (False: its ``<collision>``
+            elements alone, the collision geometry of :meth:`robots.Robot.collision_spec`).
 
     Raises:
         UnknownNameError: no site, body or geom (in a URDF, no link) named ``ee_site``; a joint to lock
@@ -695,7 +698,7 @@ def compile_model(path: Path, ee_site: str, geometry: bool | None = None, packag
     if geometry is None:
         geometry = not urdf
     if urdf and geometry and root is not None:
-        spec = mujoco.MjSpec.from_string(_with_visuals(root))
+        spec = mujoco.MjSpec.from_string(_with_visuals(root, visual))
         spec.modelfiledir = str(path.parent)
     if not geometry:
         _drop_geometry(spec, notes, "URDF" if urdf else "MJCF")

@@ -84,8 +84,9 @@ def arm_xml(name: str, *, integrator: str = "implicitfast", gains=None, forceran
                  xml, flags=re.S)
     xml = re.sub(r' ctrl="[^"]*"', "", xml)
     opt = f' integrator="{integrator}"' if integrator else ""
-    xml = xml.replace('<option timestep="0.002" gravity="0 0 -9.81"/>',
-                      f'<option timestep="0.002" gravity="0 0 -9.81"{opt}/>')
+    xml, n = re.subn(r'<option timestep="0.002" gravity="0 0 -9.81"', f'<option timestep="0.002" gravity="0 0 -9.81"{opt}',
+                     xml, count=1)
+    assert n == 1, f"{name}.xml has no <option> to set the integrator on"
     return xml.replace(f'<mujoco model="{name}">', f'<mujoco model="{model or name}">')
 
 
@@ -104,9 +105,7 @@ def write_panda_scene(folder: Path) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     xml = arm_xml("panda")
     xml = re.sub(r'\s*<site name="ee"[^>]*/>', "", xml)
-    xml = xml.replace('                  <geom fromto="0 0 -0.02 0 0 0.107" size="0.035" rgba="0.3 0.3 0.3 1"/>\n',
-                      '                  <geom fromto="0 0 -0.02 0 0 0.107" size="0.035" rgba="0.3 0.3 0.3 1"/>\n'
-                      + HAND)
+    xml = re.sub(r'( *<geom name="link7"[^>]*/>\n)', lambda m: m.group(1) + HAND, xml, count=1)
     assert 'name="hand"' in xml
     xml = xml.replace("  <actuator>", GRIPPER + "  <actuator>")
     xml = xml.replace("  </actuator>", '    <general name="actuator8" tendon="split" forcerange="-100 100" '

@@ -13,12 +13,14 @@ solvers with what the CLI cannot say in a word::
     ee = "link6"
     home = [0, 0.3, -1.2, 0, 0.9, 0]  # or {joint2 = 0.3}
     lock = ["joint7"]                 # or {joint7 = 0.0}
+    srdf = "arm.srdf"                 # its disabled collision pairs are not checked
     [[solver]]
     label = "dls-0.05"                # its name in the CSVs (default: use)
     use = "dls"
     damping = 0.05                    # every other key is a parameter of the solver
 
-Model paths and ``package_path`` are taken from the file's folder. Every error is one line naming
+``allow_collisions = true`` is ``--allow-collisions``; a top-level ``srdf`` is ``--srdf``. Model paths,
+``package_path`` and SRDF paths are taken from the file's folder. Every error is one line naming
 the file and the key, as the CLI's name the option.
 """
 
@@ -108,6 +110,7 @@ OPTIONS = {
     "package_path": ("package_path", _names),
     "sim": ("sim", _choice(config.SIM_MODES)), "sim_n": ("sim_n", _typed(bounded_int(config.MAX_N))),
     "control_hz": ("control_hz", _typed(bounded_float(config.MAX_CONTROL_HZ, " Hz"))), "realtime": ("realtime", _bool),
+    "allow_collisions": ("allow_collisions", _bool), "srdf": ("srdf", _text),
 }
 TABLES = ("robot", "solver")
 MAX_BYTES = 1 << 20  # [bytes] the largest benchmark file: a file of runs of a thousand robots is a tenth of it
@@ -148,6 +151,8 @@ def read(path, package_path=None) -> BenchFile:
         except argparse.ArgumentTypeError as e:
             raise InputError(f"{path}: {key}: {e}") from None
     pkg = [str(base / p) for p in out.options.pop("package_path", [])]
+    if "srdf" in out.options:
+        out.options["srdf"] = str(base / out.options["srdf"])
     if package_path is not None:
         pkg = list(package_path)
     for token in out.options.pop("robots", []):
@@ -205,7 +210,14 @@ def _robot_table(where: str, base: Path, t: dict, pkg) -> RobotRef:
             own_pkg = [str(base / p) for p in _names(own_pkg)]
         except argparse.ArgumentTypeError as e:
             raise InputError(f"{where}: package_path: {e}") from None
+    if "srdf" in t:
+        if not (isinstance(t["srdf"], str) and t["srdf"]):
+            raise InputError(f"{where}: srdf: must be a non-empty string, got {t['srdf']!r}")
+        if not (base / t["srdf"]).is_file():
+            raise InputError(f"{where}: srdf: no such file {base / t['srdf']}")
     extra = {k: t[k] for k in ("home", "lock", "geometry") if k in t}
+    if "srdf" in t:
+        extra["srdf"] = str((base / t["srdf"]).resolve())
     try:
         if "name" in t:
             if t["name"] not in robots.BUILTIN:

@@ -101,6 +101,8 @@ class RunConfig:
         realtime: the sim suites apply each command after the solver's measured compute time, and drop
             one that takes the whole period (a missed deadline); the episodes then depend on the
             machine's speed and load, like the time columns.
+        allow_collisions: the success rule without its collision part (pose and limits only), and the
+            suites' targets drawn as before collisions were checked; the collision columns are still filled.
     """
 
     robots: tuple[RobotRef, ...]
@@ -126,6 +128,7 @@ class RunConfig:
     sim_n: int | None = None
     control_hz: float = DEFAULT_CONTROL_HZ
     realtime: bool = DEFAULT_REALTIME
+    allow_collisions: bool = False
 
     def n_for(self, suite: str) -> int:
         """Trials per combination of ``suite``: ``sim_n`` for a sim suite when given, else ``n``."""
@@ -161,6 +164,8 @@ class RunConfig:
             raise InputError(f"control_hz must be at most {MAX_CONTROL_HZ:g} Hz, got {self.control_hz!r}")
         if not isinstance(self.realtime, bool):
             raise InputError(f"realtime must be true or false, got {self.realtime!r}")
+        if not isinstance(self.allow_collisions, bool):
+            raise InputError(f"allow_collisions must be true or false, got {self.allow_collisions!r}")
         for key in ("tol_pos", "tol_rot", "timeout", "budget_ms"):
             v = getattr(self, key)
             if not isinstance(v, (int, float)):  # a string is no tolerance here

@@ -103,7 +103,7 @@ def _step_rows(rows_ok, key: tuple[str, str, str], kind: str, limit: int) -> tup
 
 
 def trial_row_problem(row: list[str], key: tuple[str, str, str], seed: int, n: int, tol_pos: float,
-                      tol_rot: float = math.inf) -> str:
+                      tol_rot: float = math.inf, allow_collisions: bool = False) -> str:
     """Why a journal trial row (without the counts) is not the trial it claims to be; "" when it is: it names
     its combination, its index is in range, its seed is the trial's, and the row as a whole is one the
     harness writes (:func:`harness.rundir.cells.trial_row_problem`: every cell by its column's declaration,
@@ -119,7 +119,7 @@ def trial_row_problem(row: list[str], key: tuple[str, str, str], seed: int, n: i
     want = suites.trial_seed(seed, key[0], key[2], idx)
     if v["seed"] != str(want):
         return f"trial {idx}: seed={v['seed']!r} is not the trial's seed {want}"
-    why = cells.trial_row_problem(row, cells.RowContext(key[2], tol_pos, tol_rot))
+    why = cells.trial_row_problem(row, cells.RowContext(key[2], tol_pos, tol_rot, allow_collisions))
     return f"trial {idx}: {why}" if why else ""
 
 
@@ -227,7 +227,8 @@ class Journal:
             return "a line that is not valid UTF-8 CSV"
         if len(row) != JOURNAL_TRIAL_CELLS:
             return f"a line of {len(row)} cells, expected {JOURNAL_TRIAL_CELLS}"
-        why = trial_row_problem(row[:NTRIAL], c.key, cfg.seed, cfg.n_for(c.suite), cfg.tol_pos, cfg.tol_rot)
+        why = trial_row_problem(row[:NTRIAL], c.key, cfg.seed, cfg.n_for(c.suite), cfg.tol_pos, cfg.tol_rot,
+                                cfg.allow_collisions)
         if why:
             return why
         idx = int(row[3])

@@ -34,7 +34,7 @@ from robots.errors import IKBenchError, InputError, UnknownNameError, unknown_me
 from robots.loading import file_stem
 
 MODEL_SUFFIXES = (".xml", ".urdf", ".mjcf")
-ROBOT_KEYS = ("label", "name", "path", "ee", "home", "lock", "package_path", "geometry")
+ROBOT_KEYS = ("label", "name", "path", "ee", "home", "lock", "package_path", "geometry", "srdf")
 _INLINE = re.compile(r"^\s*([A-Za-z0-9_.+\-]+)\s*\((.*)\)\s*$", re.S)
 
 
@@ -59,6 +59,7 @@ class RobotRef:
         lock: joints to lock: names, or {joint: value}.
         package_path: folders where a URDF's ``package://`` meshes are found.
         geometry: keep the geometry (None: robots.load's default, kinematics only for a URDF).
+        srdf: an SRDF file's absolute path: its disabled collision pairs are not checked.
     """
 
     label: str
@@ -69,6 +70,7 @@ class RobotRef:
     lock: list | dict | None = None
     package_path: tuple[str, ...] = ()
     geometry: bool | None = None
+    srdf: str | None = None
 
     @property
     def source(self) -> str:
@@ -77,7 +79,7 @@ class RobotRef:
     def load(self):
         """The robot, named by its label."""
         robot = robots.load(self.source, ee_site=self.ee or "ee", home=self.home, lock=self.lock,
-                            package_path=list(self.package_path) or None, geometry=self.geometry)
+                            package_path=list(self.package_path) or None, geometry=self.geometry, srdf=self.srdf)
         robot.name = self.label
         return robot
 
@@ -203,12 +205,17 @@ def _same_robot(a: RobotRef, b: RobotRef) -> bool:
 
 def robot_record(ref: RobotRef, robot) -> dict:
     """run.json's record of one robot: where it came from (a file: its absolute path and sha256), its
-    end effector, joints, home, locked joints and what loading changed or assumed."""
+    end effector, joints, home, locked joints and what loading changed or assumed (of the collision model:
+    why a robot has none; what it is made of is in ``collision``)."""
     d = {"builtin": ref.name} if ref.name else {"path": ref.path, "sha256": sha256(ref.path)}
+    cm = robot.collision_model()
     d.update(ee=robot.ee_site, dof=robot.dof, joints=list(robot.joint_names), home=[float(x) for x in robot.home],
-             locked=dict(robot.locked), notes=list(robot.notes))
+             locked=dict(robot.locked), notes=list(robot.notes) + [n for n in cm.notes if n not in robot.notes and not cm.active],
+             collision=cm.summary() if cm.active else None)
     if ref.package_path:
         d["package_path"] = list(ref.package_path)
+    if ref.srdf:
+        d["srdf"] = {"path": ref.srdf, "sha256": sha256(ref.srdf)}
     return d
 
 

@@ -147,6 +147,10 @@ TRIAL_CELLS: dict[str, Cell] = {
     "step_time_p50_s": Cell("float", lo=0, sim=True), "step_time_p99_s": Cell("float", lo=0, sim=True),
     "deadline_misses": Cell("int", lo=0, sim=True), "track_err_cmd_max": Cell("float", lo=0, nonfinite=True, sim=True),
     "track_err_cmd_rms": Cell("float", lo=0, nonfinite=True, sim=True),
+    # the collision check of the answer: empty without a collision model; the last two on sim episodes only
+    "collision_ok": Cell("bool"), "self_collision": Cell("bool"), "env_collision": Cell("bool"),
+    "min_distance": Cell("float"), "collision_periods": Cell("int", lo=0, sim=True),
+    "penetration_max": Cell("float", lo=0, sim=True),
     # what a trial was given and answered: the target pose p (3) then R (9) per frame, the start, the answer
     "target": Cell("floats", per=12), "q_start": Cell("floats"), "q_answer": Cell("floats"),
 }
@@ -173,7 +177,7 @@ SUMMARY_CELLS: dict[str, Cell] = {
     "pos_err_p99": STAT, "pos_err_excess_median": Cell("float", nonfinite=True), "rot_err_median": STAT,
     "rot_err_p95": STAT, "rot_err_p99": STAT, "max_dq_norm_p95": STAT, "max_dq_raw_p95": STAT,
     "limit_violations": Cell("int", lo=0), "branches": Cell("int", lo=0, hi=8), "solutions_median": STAT,
-    "wrong_rate": RATE, "missing_rate": RATE, "unstable": Cell("int", lo=0),
+    "wrong_rate": RATE, "missing_rate": RATE, "unstable": Cell("int", lo=0), "collision_rate": RATE,
     **{c: STAT for c in SUMMARY_COLUMNS if c.startswith(tuple(f"{x}_" for x in SIM_COLUMNS))},
 }
 
@@ -210,6 +214,7 @@ class RowContext:
     suite: str
     tol_pos: float
     tol_rot: float
+    allow_collisions: bool = False  # the run's success rule leaves collisions out (--allow-collisions)
 
     @property
     def sim(self) -> bool:
@@ -283,6 +288,22 @@ def _success_inside_limits(v: dict, ctx: RowContext) -> str:
     return ""
 
 
+def _collision_flags_agree(v: dict, ctx: RowContext) -> str:
+    ok, flags = v["collision_ok"], (v["self_collision"], v["env_collision"])
+    given = [c for c in ("collision_ok", "self_collision", "env_collision", "min_distance") if v[c] is not None]
+    if given and len(given) < 4:
+        return f"{given[0]} is given without the other collision columns"
+    if ok is not None and ok == any(flags):
+        return (f"collision_ok={int(ok)} with self_collision={int(flags[0])}, env_collision={int(flags[1])}")
+    return ""
+
+
+def _success_free_of_collisions(v: dict, ctx: RowContext) -> str:
+    if v["success"] and v["collision_ok"] is False and not ctx.allow_collisions:
+        return "success=1 with collision_ok=0 (the answer is in collision)"
+    return ""
+
+
 def _sim_success_is_its_status(v: dict, ctx: RowContext) -> str:
     if not ctx.sim:
         return ""
@@ -313,7 +334,7 @@ def _time_per_iteration(v: dict, ctx: RowContext) -> str:
 
 
 # What the cells of a trial row say together; each returns why the row contradicts itself, or "".
-TRIAL_RULES = (_status_of_suite, _success_is_pose_ok, _success_has_an_answer, _over_budget_is_a_late_pose,
+TRIAL_RULES = (_collision_flags_agree, _success_free_of_collisions, _status_of_suite, _success_is_pose_ok, _success_has_an_answer, _over_budget_is_a_late_pose,
                _success_has_no_error, _pose_inside_tolerance,
                _success_inside_limits, _sim_success_is_its_status, _sim_columns_only_on_sim, _excess_only_unreachable,
                _time_per_iteration)

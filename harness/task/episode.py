@@ -151,6 +151,7 @@ class Episode:
     limit_violation: float = 0.0
     timed_path: bool = False
     dt: float = CONTROL_DT  # [s] the control period
+    contacts: list = field(default_factory=list)  # per period: the collision check of the measured q after it
 
     @property
     def sim_time_s(self) -> float:
@@ -294,6 +295,8 @@ def run_episode(env, solver, seed=None, options=None, max_step=None, *, servo=No
         ep.qd.append(float(np.max(np.abs(qn - q) / vmax_dt)) if q.size else 0.0)
         ep.qs.append(qn)
         ep.limit_violation = max(ep.limit_violation, _violation(qn, lo, hi))
+        if "contact" in info:
+            ep.contacts.append(info["contact"])
         if info.get("unstable"):
             ep.status, ep.error = "unstable", f"the simulation became unstable: {info['unstable']}"
             break
