@@ -149,10 +149,11 @@ RUN_SOLVERS = ("analytic", "analytic+lm", "lm-fast", "lm-fast(closest=true)", "d
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
-    """A real run: the three arms with a closed form and planar3 (without one), 30 reachable targets."""
+    """A real run: the three arms with a closed form and planar3 (without one), 30 reachable targets; the
+    success rule without collisions, since the closed form's nearest solution may be in collision."""
     out = tmp_path_factory.mktemp("gt") / "run"
     cfg = config.RunConfig(robots=ARMS + ("planar3",), solvers=RUN_SOLVERS, suites=("reachable",), n=30, seed=0,
-                           workers=2)
+                           workers=2, allow_collisions=True)
     loop.run(cfg, out, progress=False)
     return _read(out / "trials.csv"), _read(out / "summary.csv")
 
@@ -234,10 +235,11 @@ def test_summary_counts_the_distinct_branches(run):
 
 def test_trajectory_frames_carry_their_branch(tmp_path):
     """frames.csv has a branch per passing frame on the UR5e (the path's flips counted from them) and an
-    empty one on planar3; the trajectory rows' branch and seed_gap stay empty."""
+    empty one on planar3; the trajectory rows' branch and seed_gap stay empty (a pose passes without the
+    collision part of the rule here)."""
     out = tmp_path / "traj"
     loop.run(config.RunConfig(robots=("ur5e", "planar3"), solvers=("lm-fast",), suites=("trajectory",), n=2, seed=0,
-                              workers=1), out, progress=False)
+                              workers=1, allow_collisions=True), out, progress=False)
     frames = _read(out / "frames.csv")
     ur = [f for f in frames if f["robot"] == "ur5e"]
     assert ur and all(f["branch"] == "" for f in frames if f["robot"] == "planar3")

@@ -172,7 +172,7 @@ def test_unsupported_joints_and_jointless_models_are_refused(tmp_path):
 def test_missing_ee_site_on_a_builtin_robot_lists_its_sites():
     """ee_site='flange' on panda raises UnknownNameError listing the sites, bodies and named geoms there are."""
     path = robots.robot.MODELS / "panda.xml"
-    assert load_error(UnknownNameError, "panda", ee_site="flange") == f"unknown ee_site 'flange' in {path}; known: ee, link0, link1, link2, link3, link4, link5, link6, link7"
+    assert load_error(UnknownNameError, "panda", ee_site="flange") == f"unknown ee_site 'flange' in {path}; known: ee, link0, link0_rear, link1, link1_j2, link2, link2_j2, link3, link3_j4, link4, link4_j5, link5, link5_rib, link6, link6_j7, link7"
 
 
 def test_missing_ee_site_in_a_user_file_lists_its_sites_and_the_closest(tmp_path):

@@ -148,8 +148,9 @@ def test_scara_task_is_position_and_yaw():
 
 @pytest.mark.parametrize("name", ["gen3", "ur5e-rail", "scara"])
 def test_new_arm_is_written_like_the_others(name):
-    """Capsule geoms that do not collide, a position actuator per joint with its range, an ee site, a home
-    keyframe strictly inside the limits, a description for `ikbench list`."""
+    """Capsule collision geoms (checked by ikbench's distance query) with the simulation's contacts off, a
+    position actuator per joint with its range, an ee site, a home keyframe strictly inside the limits, a
+    description for `ikbench list`."""
     r = robots.load(name)
     m = r.model
     assert r.description and robots.BUILTIN[name].description == r.description
@@ -162,7 +163,8 @@ def test_new_arm_is_written_like_the_others(name):
         if m.jnt_limited[j]:
             np.testing.assert_array_equal(m.actuator_ctrlrange[a], r.joint_limits[i])
     assert any(m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE for g in range(m.ngeom))
-    assert not np.any(m.geom_contype) and not np.any(m.geom_conaffinity)
+    assert np.any(m.geom_contype) and r.collision_model().active
+    assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
     assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home") >= 0
     lo, hi = r.joint_limits.T
     assert np.all(lo < r.home) and np.all(r.home < hi)

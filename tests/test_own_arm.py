@@ -259,10 +259,10 @@ def test_a_benchmark_file_runs_its_solver_variants_and_records_them(tmp_path, ca
 
 
 @pytest.mark.parametrize("text, msg", [
-    ("protocl = 'single'", "unknown key 'protocl'; known: batch, budget_ms, control_hz, executor, max_iters, n, "
-                           "out, package_path, protocol, quick, realtime, robot, robots, scheduler, searches, seed, "
-                           "sim, sim_n, solver, solvers, start, strict, suites, timeout, tol, tol_pos, tol_rot, "
-                           "workers; did you mean 'protocol'?"),
+    ("protocl = 'single'", "unknown key 'protocl'; known: allow_collisions, batch, budget_ms, control_hz, executor, "
+                           "max_iters, n, out, package_path, protocol, quick, realtime, robot, robots, scheduler, "
+                           "searches, seed, sim, sim_n, solver, solvers, srdf, start, strict, suites, timeout, tol, "
+                           "tol_pos, tol_rot, workers; did you mean 'protocol'?"),
     ("protocol = 'fast'", "protocol: invalid choice: 'fast' (choose from 'single', 'searches', 'time')"),
     ("n = 0", "n: must be a positive integer, got '0'"),
     ("n = '5'", "n: must be a number, got '5'"),
@@ -273,7 +273,7 @@ def test_a_benchmark_file_runs_its_solver_variants_and_records_them(tmp_path, ca
     ("scheduler = ''", "scheduler: empty value ''; give an address such as tcp://host:8786"),
     ("tol = 'tight'", "tol: invalid choice: 'tight' (choose from 'default', 'strict', 'loose')"),
     ("[[robot]]\nname = 'panda'\neee = 'x'", "[[robot]] 1: unknown key 'eee'; known: ee, geometry, home, label, lock, "
-                                            "name, package_path, path; did you mean 'ee'?"),
+                                            "name, package_path, path, srdf; did you mean 'ee'?"),
     ("[[robot]]\nname = 'pandda'", "[[robot]] 1: unknown robot 'pandda'; known: " + ", ".join(robots.names())
                                    + "; did you mean 'panda'?"),
     ("[[robot]]\nname = 'panda'\nlock = ['jointx']", "[[robot]] 1: unknown joint to lock 'jointx' in "

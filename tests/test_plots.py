@@ -234,7 +234,7 @@ def test_the_animation_retracks_the_run_frame_by_frame(run_dir):
         t = run.trials[(run.trials.robot == name) & (run.trials.solver == solver) & (run.trials.suite == "trajectory")]
         assert bool(t.set_index("trial").loc[index, "success"]) == bool(t["success"].any())
         robot = robots.load(name)
-        trial = suites.trial("trajectory", robot, index, 0, "random")
+        trial = suites.trial("trajectory", robot, index, 0, "random", robot.collision_model())  # as the run drew it
         _, pe, re_ = animate.track_trajectory(robot, trial, solvers.make(solver), 1e-4, 1e-3, 200)
         f = run.frames[(run.frames.robot == name) & (run.frames.solver == solver) & (run.frames.trial == index)
                        & (run.frames.suite == "trajectory")]

@@ -38,13 +38,13 @@ def test_success_is_the_pose_and_the_limits_pose_ok_the_pose_alone(tmp_path):
     t = _run(tmp_path / "r", robots=("panda",), solvers=("dls", "fault-turn"), protocol="single")
     dls, turn = (t[t.solver == s].set_index("trial") for s in ("dls", "fault-turn"))
     assert dls.success.sum() > 0
-    assert (turn.pose_ok == dls.success).all() and (turn.success == 0).all()
+    assert (turn.pose_ok == dls.pose_ok).all() and (turn.success == 0).all()
     hit = turn[turn.pose_ok == 1]
     assert (hit.limit_violation.astype(float) > 2 * np.pi - 2 * 2.8973 - 1e-9).all()  # panda q1 in +-2.8973
     assert hit.error.str.startswith("pose within tolerance but q outside the joint limits by ").all()
     s = pd.read_csv(tmp_path / "r" / "summary.csv").set_index("solver")
     assert s.loc["fault-turn", "success_rate"] == 0.0
-    assert s.loc["fault-turn", "pose_ok_rate"] == s.loc["dls", "success_rate"] > 0
+    assert s.loc["fault-turn", "pose_ok_rate"] == s.loc["dls", "pose_ok_rate"] >= s.loc["dls", "success_rate"] > 0
 
 
 def test_single_is_one_search_for_every_solver(tmp_path):
@@ -62,7 +62,9 @@ def test_searches_restart_until_the_first_success_within_the_count(tmp_path):
     assert (one.searches == 4).all() and (one.success == 0).all() and (one.iterations == 4).all()
     dls = t[t.solver == "dls"]
     assert dls.searches.between(1, 4).all()
-    assert (dls[dls.searches < 4].success == 1).all()
+    # a search ends the trial when its answer passes pose and limits (a solver's answer in collision is
+    # its own: the harness restarts a search that failed, not one that converged into a collision)
+    assert (dls[dls.searches < 4].pose_ok == 1).all()
 
 
 def test_own_restarts_stand_in_bounded_to_the_same_count(tmp_path):
@@ -71,7 +73,7 @@ def test_own_restarts_stand_in_bounded_to_the_same_count(tmp_path):
     t = _run(tmp_path / "r", robots=("panda", "ur5e"), solvers=("lm-fast",), suites=("reachable", "near-singular"),
              protocol="searches", searches=3, n=20)
     assert t.searches.between(1, 3).all()
-    assert (t[t.success == 0].searches == 3).all()
+    assert (t[t.pose_ok == 0].searches == 3).all()
     variant = solvers.make("lm-fast").for_searches(3, 100)
     assert (variant.restarts, variant.search_iters) == (2, 100)
     one = solvers.make("lm-fast").for_searches(1, 100)

@@ -63,7 +63,8 @@ def test_run_writes_the_files_with_exactly_the_design_columns(basic):
         "min_manipulability", "limit_violation", "branch", "seed_gap", "solutions", "wrong", "missing", "error",
         "sim_time_s", "steps", "track_err_max", "track_err_rms", "qd_demand_peak", "qd_peak", "vel_limit_hits",
         "jerk_rms", "flips", "step_time_p50_s", "step_time_p99_s", "deadline_misses", "track_err_cmd_max",
-        "track_err_cmd_rms", "target", "q_start", "q_answer")
+        "track_err_cmd_rms", "collision_ok", "self_collision", "env_collision", "min_distance", "collision_periods",
+        "penetration_max", "target", "q_start", "q_answer")
     assert tuple(_read(out / "summary.csv")[0]) == rundir.SUMMARY_COLUMNS
     assert tuple(_read(out / "histories.csv")[0]) == rundir.HISTORY_COLUMNS
     assert tuple(_read(out / "frames.csv")[0]) == rundir.FRAME_COLUMNS

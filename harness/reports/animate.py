@@ -357,7 +357,10 @@ def flip_gif(run) -> bytes:
     robot_name, solver_name, suite, index = worst_flip(run)
     robot = run_robot(run, robot_name)
     meta = run.meta
-    trial = suites.trial(suite, robot, index, int(meta.arg("seed", 0)))
+    start = str(meta.arg("start", "random"))
+    collision = None if meta.arg("allow_collisions", True) else suites.collision_model(suite, robot)
+    trial = suites.trial(suite, robot, index, int(meta.arg("seed", 0)), start if start in suites.STARTS else "random",
+                         collision)  # the run's draw
     spec = run_solvers(run).get(solver_name, SolverSpec(solver_name, solver_name))
     solver = spec.make()
     tol_pos = float(meta.arg("tol_pos", DEFAULT_TOL[0]))

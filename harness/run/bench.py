@@ -40,7 +40,8 @@ ratio to 1 thread. Every call must return the same q; the first is re-checked.
 
 The goal check at the end reads, per arm: lm-fast's median at most a fifth of rtb-lm direct's,
 lm-fast's success at least 99.9% at the strict tolerance inside the limits, the median of analytic's
-all-solutions call at most 5 us; and against the reference peers (:func:`reference_goals`): lm-fast's
+all-solutions call at most 2 us on the UR5e and 5 us on the Panda, the batch on 2 threads at least 1.8x
+of 1 thread; and against the reference peers (:func:`reference_goals`): lm-fast's
 success at least TRAC-IK's (direct) at no more than a tenth of its median, analytic's all-solutions call
 faster than EAIK's, IK-Geo's and frankik's direct calls on the same targets (on the Panda also with more
 solutions a target than frankik), and the batch comparison with PyRoki, reported. These are benchmark
@@ -95,8 +96,8 @@ STRICT = (1e-5, 1e-4)  # [m], [rad]: the tolerance the goals are stated at
 GOAL_N = 10000  # targets per arm the goals are stated for
 GOAL_SPEEDUP = 5.0  # lm-fast's median at most 1 / GOAL_SPEEDUP of rtb-lm direct's
 GOAL_SUCCESS = 0.999
-GOAL_ANALYTIC_S = 5e-6  # [s] median of one analytic call
-GOAL_ANALYTIC_ARMS = ("ur5e", "panda")  # the arms whose closed form has the 5 us goal (the Panda at one q7)
+GOAL_ANALYTIC_S = {"ur5e": 2e-6, "panda": 5e-6}  # [s] median of one all-solutions call (the Panda at one q7)
+GOAL_BATCH_SCALING = 1.8  # solve_batch's targets/s on 2 threads over 1 thread
 
 CSV_COLUMNS = ("robot", "line", "family", "kind", "n", "successes", "success_rate", "success_ci_low", "success_ci_high",
                "time_median_s", "time_p95_s", "time_p99_s", "solves_per_s", "iters_median", "solutions_mean",
@@ -519,12 +520,17 @@ def goals(results: dict, opts: dict) -> list[tuple[str, str, str]]:
         else:
             out.append((rname, what, "met" if f.success >= GOAL_SUCCESS else "not met"))
         sols = lines.get(f"{ANALYTIC} solutions")
-        if sols is not None and sols.n and rname in GOAL_ANALYTIC_ARMS:
+        goal = GOAL_ANALYTIC_S.get(rname)
+        if sols is not None and sols.n and goal is not None:
             beside = [f"{label} {_fmt_us(line.median)} us" for label, line in
                       (("solve", an), ("kernel", lines.get(f"{ANALYTIC} kernel"))) if line is not None and line.n]
-            out.append((rname, f"{ANALYTIC}.solutions (analytic) median <= {GOAL_ANALYTIC_S * 1e6:g} us, every "
+            out.append((rname, f"{ANALYTIC}.solutions (analytic) median <= {goal * 1e6:g} us, every "
                         f"solution in one call: {_fmt_us(sols.median)} us ({', '.join(beside)}){_short_n(sols)}",
-                        "met" if sols.median <= GOAL_ANALYTIC_S else "not met"))
+                        "met" if sols.median <= goal else "not met"))
+        two = (r.get("batch") or {}).get("threads", {}).get(2)
+        if two is not None:
+            out.append((rname, f"{FAST} solve_batch on 2 threads >= {GOAL_BATCH_SCALING:g}x of 1 thread: "
+                        f"{two['vs_1']:.2f}x", "met" if two["vs_1"] >= GOAL_BATCH_SCALING else "not met"))
     return out
 
 
