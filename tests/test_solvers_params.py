@@ -35,6 +35,10 @@ BAD = [
     ("qp", "dt", 0.0, "> 0 (inf to disable)"),
     ("qp", "bias", -1e-5, "> 0"),
     ("qp", "rot_weight", True, "> 0"),
+    ("qp", "avoid_collisions", "yes", "True or False"),
+    ("qp", "collision_margin", -0.01, ">= 0 [m]"),
+    ("qp", "collision_detect", 0.0, "> 0 [m]"),
+    ("qp", "collision_gain", 1.5, "in (0, 1]"),
     ("ccd", "rot_weight", -0.1, ">= 0"),
     ("ccd", "order", "forward", "reverse or importance"),
     ("ccd", "limits", "none", "clamp or ignore or wrap"),
@@ -54,6 +58,7 @@ BAD = [
     ("restarts", "reach_check", 1, "True or False"),
     ("restarts", "patience", -1, "an integer >= 0 (0 disables)"),
     ("restarts", "closest", 1, "True or False"),
+    ("restarts", "collision_free", "no", "True or False"),
 ]
 
 MINE = ["alt-jacobian", "analytic", "ccd", "dls", "dls-adaptive", "jacobian-inverse", "jacobian-transpose", "lm",
