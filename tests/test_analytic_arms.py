@@ -467,6 +467,7 @@ def _cache_run(cache_dir) -> dict:
 
 
 @pytest.mark.slow
+@pytest.mark.slow
 def test_wrist_kernel_compiled_cold_and_loaded_from_cache_agree(tmp_path):
     """The closed-form kernel compiled cold (an empty NUMBA_CACHE_DIR: misses, no hits) and loaded from
     that cache by a second process give the near-wrist solutions bit for bit, and the interpreted kernel

@@ -36,6 +36,7 @@ def single(tmp_path_factory):
 
 
 @pytest.mark.parametrize("workers", [1, 2])
+@pytest.mark.slow
 def test_batch_run_gives_the_single_solve_results(single, tmp_path, workers):
     """--batch gives the same trials.csv as single solves (apart from times and max_dq_norm), any worker count."""
     out = tmp_path / "batch"

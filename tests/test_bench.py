@@ -378,12 +378,14 @@ def test_closed_form_peers_direct_calls_answer_as_their_adapters(name, robot_nam
 
 
 @needs("pyroki")
+@pytest.mark.slow
 def test_pyroki_direct_call_answers_as_the_adapter():
     """PyRoki's jitted solve called directly returns the adapter's q to the bit."""
     assert all(_same_answers("pyroki", "ur5e", n=6))
 
 
 @needs("trac-ik", "eaik", "ik-geo", "frankik", "pyroki")
+@pytest.mark.slow
 def test_bench_reference_peer_lines_compile_line_batch_and_goals():
     """With the reference peers: TRAC-IK's, EAIK's, IK-Geo's and frankik's adapter and direct lines on all n
     targets, PyRoki's on --peer-n after a compile line of its own, the batch comparison of lm-fast and PyRoki

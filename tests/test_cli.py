@@ -50,7 +50,7 @@ def quick_run(tmp_path_factory):
 
 
 def test_run_quick_in_a_subprocess_exits_0_and_writes_the_three_files(quick_run):
-    """ikbench run --quick: exit 0, trials.csv, summary.csv and run.json (n=20), the summary table on stdout."""
+    """ikbench run --quick: exit 0, trials.csv, summary.csv and run.json (n=10), the summary table on stdout."""
     out, p = quick_run
     assert p.returncode == 0, p.stderr
     for name in ("trials.csv", "summary.csv", "run.json"):
@@ -74,7 +74,7 @@ def test_report_prints_the_table_sorted_by_robot_then_success_rate(quick_run, ca
     rc, text, err = _run_cli(["report", str(out)], capsys)
     assert rc == 0 and err == ""
     lines = text.splitlines()
-    assert lines[0].startswith(f"run {out}: seed 0, n 20")
+    assert lines[0].startswith(f"run {out}: seed 0, n 10")
     header = lines[1].split()
     assert header[:6] == ["robot", "solver", "family", "suite", "n", "success"]
     rows = [line.split() for line in lines[3:] if line and not line.startswith("skipped")]
@@ -113,7 +113,7 @@ BAD = [
     (["run", "--seed", "-1"], "argument --seed: must be a non-negative integer, got '-1'"),
     (["run", "--strict", "--tol-pos", "1e-3"],
      "--strict sets the tolerances (1e-5 m, 1e-4 rad); do not combine it with --tol-pos/--tol-rot"),
-    (["run", "--quick", "--n", "5"], "--quick sets n=20; do not combine it with --n"),
+    (["run", "--quick", "--n", "5"], "--quick sets n=10; do not combine it with --n"),
     (["run", "--scheduler", "tcp://localhost:8786"], "--scheduler needs --executor dask"),
 ]
 

@@ -219,6 +219,7 @@ def test_robot_without_collision_geometry_says_so(tmp_path):
 # --- the success rule --------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_allow_collisions_restores_the_old_figures(tmp_path):
     """A run with --allow-collisions writes the trials.csv of the same run made before collisions were checked
     (tests/data, made at the commit before), apart from the time columns and the new collision columns."""
@@ -334,6 +335,7 @@ def test_scene_shelf_targets_inside_bins_pointing_in(name):
     assert "near a limit" in t.kind
 
 
+@pytest.mark.slow
 def test_scene_suites_run_on_a_user_urdf(tmp_path, arm3):
     """scene-table and scene-shelf run on a user's URDF with its own collision elements, and verify agrees."""
     from harness.ci.verify import verify

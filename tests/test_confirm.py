@@ -104,6 +104,7 @@ def test_a_noisy_moment_fails_as_measured_and_passes_when_re_measured(tmp_path, 
     assert out.splitlines()[-1] == "gate: all 2 checks passed (1 timing check passed on re-measurement)"
 
 
+@pytest.mark.slow
 def test_a_real_slowdown_fails_the_run_and_every_rerun(tmp_path, capsys, base, dls_8x_slower):
     """IKBENCH_TEST_SLOWDOWN=dls=8 in the run and so in its reruns: time_ratio fails three times; the
     table shows the best of the three (still about 8) and every value."""
@@ -177,6 +178,7 @@ def test_compare_re_measures_a_slower_group_of_new_and_calls_it_ok(tmp_path, cap
     assert out.splitlines()[-1] == "no regression in 1 groups"
 
 
+@pytest.mark.slow
 def test_compare_keeps_a_real_slowdown_after_its_reruns(tmp_path, capsys, base, dls_8x_slower):
     """IKBENCH_TEST_SLOWDOWN=dls=8: slower in NEW and both reruns; the reason lists all three ratios."""
     new = _run(tmp_path / "new")

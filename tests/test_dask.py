@@ -32,6 +32,8 @@ from harness.run.executors import dask as dask_exec  # noqa: E402
 from harness.task import suites  # noqa: E402
 from robots.errors import RunError  # noqa: E402
 
+pytestmark = pytest.mark.slow  # Dask clusters start in each test
+
 ARGS = dict(robots=("planar2",), solvers=("dls", "fault-slow"), suites=("reachable", "trajectory"), n=8, seed=3,
             max_iters=100)
 

@@ -139,6 +139,7 @@ def test_an_unstable_simulation_ends_the_episode_as_unstable(tmp_path):
     assert "QACC" in why or "non-finite" in why or f"above {HUGE_QACC:g}" in why
 
 
+@pytest.mark.slow
 def test_an_unstable_arm_is_one_warning_line_a_status_and_a_count(tmp_path):
     """ikbench run on an arm made unstable on purpose: every episode unstable, one warning line for the robot
     on stderr, the count in summary.csv's unstable column, and verify agrees with every row."""

@@ -265,6 +265,7 @@ def test_sim_time_counts_control_periods_in_kinematic_mode_too():
         assert env.sim_time == pytest.approx(k * CONTROL_DT) and info["sim_time"] == pytest.approx(k * CONTROL_DT)
 
 
+@pytest.mark.slow
 def test_making_and_closing_envs_does_not_grow_memory():
     """make, reset, close 300 times after a warm-up: the resident memory stays flat (a robot the env loaded is
     freed with it, not kept in a reference cycle holding MuJoCo's buffers until a late garbage collection)."""

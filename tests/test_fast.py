@@ -290,6 +290,7 @@ def test_warmup_reports_compile_and_cache():
 
 
 @pytest.mark.slow
+@pytest.mark.slow
 def test_a_cold_run_compiles_its_kernels_once_before_the_trials(tmp_path):
     """With an empty numba cache, ikbench run compiles the kernels its solvers and ground truth call before
     any trial, says so on one line with the time it took, and a second run compiles nothing."""

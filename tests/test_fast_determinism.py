@@ -254,6 +254,7 @@ def test_interpreted_fallback_is_identical_across_processes_and_solves(solve_mod
         assert np.abs(qa - qb).max() <= 1e-9
 
 
+@pytest.mark.slow
 def test_cold_numba_compile_gives_the_same_answers_as_the_cache(solve_models, tmp_path):
     """With NUMBA_CACHE_DIR at an empty directory the first process compiles the kernels (cache misses,
     no hits), the second loads them from that cache; both give the answers of the usual cache bit for bit."""

@@ -252,6 +252,7 @@ def test_trajectory_frames_carry_their_branch(tmp_path):
 
 
 @pytest.mark.parametrize("name", ["lm-fast", "restarts"])
+@pytest.mark.slow
 def test_closest_never_lands_farther_than_the_first_success(name):
     """With closest the searches that the default makes are made too (the same seeded starts), so on
     every arm its answer is at least as near q0 as the default's, and both succeed where the default does."""

@@ -219,6 +219,7 @@ def varied_run(tmp_path_factory):
     return cfg, out
 
 
+@pytest.mark.slow
 def test_every_row_the_harness_writes_passes_the_journal_check(varied_run):
     """The check drops only what the harness never writes: every row of a varied run passes it, so a resume
     reruns nothing that was right."""
@@ -368,6 +369,7 @@ def _finalize_peak(tmp_path: Path, n: int) -> tuple[int, Path, list[dict]]:
     return peak, out, rows
 
 
+@pytest.mark.slow
 def test_finalize_memory_does_not_grow_with_n(tmp_path):
     """The journal of 2,000 and of 20,000 trials (shuffled, some given twice), sorted 500 rows at a time:
     the same peak memory; trials.csv is sorted with the first of each trial, summary.csv exact."""
@@ -547,6 +549,7 @@ def _toml_escaped(text: str) -> str:
     return "".join(c if c.isprintable() else f"\\u{ord(c):04x}" for c in text)
 
 
+@pytest.mark.slow
 def test_labels_from_a_benchmark_file_reach_the_terminal_escaped(tmp_path):
     """A label with escape codes, a bell, a bidi override and a newline (forging a table line): run, report,
     gate and plot print it escaped; trials.csv keeps it as given."""
@@ -707,6 +710,7 @@ def test_a_row_with_a_cell_too_many_is_counted_right(tmp_path, reference):
 
 
 @pytest.mark.skipif(not HAVE_PLOTS, reason="the plots extra is not installed (pip install '.[plots]')")
+@pytest.mark.slow
 def test_plot_and_html_of_a_run_without_a_timed_solve(tmp_path, reference):
     """Every trial an error without a time (what a Dask run whose every trial killed its worker leaves): the
     figures that can be drawn are, the speed figure is skipped with the reason, no traceback."""
@@ -771,6 +775,7 @@ def tmpfs(tmp_path):
 
 @pytest.mark.parametrize("how", ["full", "read-only"])
 @pytest.mark.skipif(not HAVE_PLOTS, reason="the plots extra is not installed (pip install '.[plots]')")
+@pytest.mark.slow
 def test_plot_and_html_on_a_full_or_read_only_disk(tmpfs, reference, how):
     """One line, exit 2, and no 0-byte or temporary PNG or HTML file left."""
     fs = tmpfs("2m")
@@ -783,6 +788,7 @@ def test_plot_and_html_on_a_full_or_read_only_disk(tmpfs, reference, how):
     assert not [p.name for p in d.iterdir() if p.suffix in (".png", ".html", ".tmp")]
 
 
+@pytest.mark.slow
 def test_standard_output_full_or_closed_is_exit_2(reference):
     """Never exit 1 (a regression to compare and gate users), never 0 for help that was not written, and no
     traceback."""
@@ -825,6 +831,7 @@ def _journal_lines(out: Path) -> int:
     return sum(q.read_text().count("\n") for q in d.glob("*.trials.csv")) if d.is_dir() else 0
 
 
+@pytest.mark.slow
 def test_a_second_run_into_a_directory_in_use_is_refused_and_a_stale_lock_taken_over(tmp_path):
     """A run and a resume into a directory another run holds are refused at once: while that run is still going
     (it has a minute of trials left), whatever the machine's load; its lock, left by SIGKILL, is taken over."""
@@ -1055,6 +1062,7 @@ def _closed_port_seconds(tmp_path) -> float:
 
 
 @pytest.mark.parametrize("http", [False, True])
+@pytest.mark.slow
 def test_a_scheduler_address_where_something_else_listens_fails_within_seconds(tmp_path, http):
     """A listener that never answers, or an HTTP server: one line within the 3 s connect timeout, timed against
     the same command refused at once (a loaded machine starts the interpreter slowly, both alike)."""
@@ -1129,6 +1137,7 @@ def _worker_children(pid: int) -> list[int]:
 
 
 @pytest.mark.parametrize("offset", [0.0, 0.3, 1.0])
+@pytest.mark.slow
 def test_ctrl_c_while_the_own_local_cluster_starts_is_one_line_and_130(tmp_path, offset):
     """Ctrl-C to the process group while ikbench's own LocalCluster is starting its worker processes (they are
     importing): one line, exit 130, no traceback from ikbench, distributed or a worker. A signal that lands
@@ -1302,6 +1311,7 @@ def test_a_solver_that_raises_keyboard_interrupt_or_calls_sys_exit_costs_only_it
     assert {int(x["seed"]) % 4 for x in rows if x["solver"] == "interrupts"} >= {0, 1}
 
 
+@pytest.mark.slow
 def test_a_solver_that_kills_its_worker_on_the_own_local_cluster_does_not_stall(tmp_path):
     """os._exit and a segfault in solves on ikbench's own LocalCluster (two worker processes, 24 trials of two
     robots x two solvers): the run finishes, the hit trials are error rows, every other trial ran."""
@@ -1354,6 +1364,7 @@ def test_a_local_cluster_without_workers_stops_the_run_with_the_resume_command(t
     assert time.monotonic() - t0 < 30  # 0.3 s of waits of 0.5 s: seconds at most, even on a loaded machine
 
 
+@pytest.mark.slow
 def test_a_scheduler_without_workers_is_one_line_within_seconds(tmp_path):
     """A live Dask scheduler that no worker has joined: one line and exit 2 within seconds (its tasks would
     wait for ever without a word), nothing written."""

@@ -183,6 +183,7 @@ def run_fuzz() -> tuple[int, int]:
     return counter[0], loaded[0]
 
 
+@pytest.mark.slow
 def test_mutated_mjcf_raises_only_project_errors_and_never_crashes(tmp_path):
     """Byte flips, deleted/duplicated tags, random attribute values and truncations of the built-in
     MJCFs: robots.load raises an IKBenchError or returns a usable robot; the interpreter survives."""

@@ -420,6 +420,7 @@ def test_an_entry_point_plugin_is_loaded(tmp_path, monkeypatch):
         sys.modules.pop("ikbench_ep_plugin", None)
 
 
+@pytest.mark.slow
 def test_every_command_loads_entry_point_plugins(tmp_path):
     folder = dist(tmp_path / "site", "ikbench_ep_plugin", PLUGIN)
     p = _run(folder, "list")

@@ -307,6 +307,7 @@ def test_analytic_equals_the_library_solution_set(lib, name):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("lib", ["eaik", "ik-geo"])
+@pytest.mark.slow
 def test_analytic_at_an_arm_angle_agrees_with_the_library_at_q7_on_the_iiwa(lib):
     """The iiwa's analytic family is the arm angle; the library's is q7 held. On 1,000 random targets, both
     ways: every analytic solution at the target's arm angle is among the library's at that solution's q7, and
@@ -493,6 +494,7 @@ def test_tracik_solve_types_and_parameters():
 # --- PyRoki ----------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_pyroki_compiles_outside_the_timed_call_and_batches():
     """warm() compiles once (seconds) and then returns 0; the timed call after it is far shorter than the
     compile; solve_batch (vmapped, compiled for its batch size by warm) gives the point solves' answers

@@ -17,6 +17,8 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+pytestmark = pytest.mark.slow  # real runs plotted, GIFs rendered
+
 matplotlib = pytest.importorskip("matplotlib", reason="the plots extra is not installed: pip install '.[plots]'")
 iio = pytest.importorskip("imageio.v3", reason="the plots extra is not installed: pip install '.[plots]'")
 from PIL import Image  # noqa: E402  (a dependency of matplotlib and imageio)

@@ -213,6 +213,7 @@ def test_a_target_the_reach_certificate_rules_out_gets_one_search(tmp_path):
     assert (t.searches == 1).all() and (t.success == 0).all()
 
 
+@pytest.mark.slow
 def test_searches_are_deterministic_whatever_the_worker_count(tmp_path):
     """Seeded starts: the same trials.csv apart from the times with one worker and with two."""
     kw = dict(robots=("panda",), solvers=("dls", "lm", "lm-fast"), suites=("reachable", "near-singular"),

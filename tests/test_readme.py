@@ -328,6 +328,7 @@ def test_every_readme_command_is_covered():
 
 
 @pytest.mark.parametrize("command", [c for c, how in COVERED.items() if how is not None])
+@pytest.mark.slow
 def test_readme_command_runs(command, small_run, user_dir, tmp_path):
     """Each command, as a user types it; those naming arm.urdf or bench.toml run in a folder holding
     them (a URDF of the user's, the README's benchmark file)."""
@@ -342,6 +343,7 @@ def test_readme_command_runs(command, small_run, user_dir, tmp_path):
     check(p, out)
 
 
+@pytest.mark.slow
 def test_readme_plugin_command_benchmarks_the_example_solver(tmp_path):
     """The README's plugin command, as shown: my-solver from docs/examples runs beside dls, with sensible results."""
     assert PLUGIN_COMMAND in sh_commands(section("## Your own solver"))

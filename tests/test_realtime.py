@@ -67,6 +67,7 @@ def test_a_missed_deadline_keeps_the_previous_command():
     np.testing.assert_allclose(ph.q, [0.1, 0.1])
 
 
+@pytest.mark.slow
 def test_a_solver_slower_than_the_period_misses_deadlines_and_tracks_worse():
     """On the same sim-path episode at 20 Hz, in real time: dls (well under 50 ms a step) misses no deadline;
     the same dls sleeping 60 ms a step misses every one, the arm never moves, and it tracks far worse."""
@@ -80,6 +81,7 @@ def test_a_solver_slower_than_the_period_misses_deadlines_and_tracks_worse():
     assert m["deadline_misses"] == slow.steps and m["step_time_p50_s"] >= 0.06
 
 
+@pytest.mark.slow
 def test_the_same_slow_solver_without_real_time_tracks_like_the_fast_one():
     """--no-realtime: compute time does not count, so the sleeping dls moves exactly as dls does."""
     fast = _path_episode("planar2", solvers.make("dls"), realtime=False)
@@ -157,6 +159,7 @@ def _cli(*args):
                           timeout=600)
 
 
+@pytest.mark.slow
 def test_ikbench_run_records_the_rate_the_misses_and_the_command_errors(tmp_path):
     """--control-hz 40 and sim-servo in one run: run.json records each suite's rate and the real-time loop;
     trials.csv the deadline misses and the commands' errors; frames.csv one row per period; verify agrees."""

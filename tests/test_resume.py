@@ -90,6 +90,7 @@ def _assert_same_run(out: Path, ref: Path) -> None:
     assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
 
 
+@pytest.mark.slow
 def test_sigkill_mid_run_then_resume_gives_the_same_trials(tmp_path, reference):
     """SIGKILL to the whole run (parent and workers) mid-way: no result file is half-written, and --resume
     (with another worker count) finishes only the missing trials, ending with the uninterrupted trials.csv."""
@@ -112,6 +113,7 @@ def test_sigkill_mid_run_then_resume_gives_the_same_trials(tmp_path, reference):
     assert {w["session"] for w in meta["calibration"]["workers"]} == {0, 1}
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_with_exit_130_and_resume_completes(tmp_path, reference):
     """SIGINT: exit 130 with the resume command on stderr, run.json says interrupted; --resume completes it."""
     out = tmp_path / "interrupted"

@@ -241,6 +241,7 @@ def test_run_json_records_versions_machine_arguments_and_times(basic):
     assert ["planar2", "test-planar-only", "reachable"] in meta["plan"]
 
 
+@pytest.mark.slow
 def test_worker_count_does_not_change_the_results(basic, tmp_path):
     """--workers 1 and --workers 2 give identical trials.csv apart from the time columns, and identical
     histories.csv and frames.csv."""

@@ -180,6 +180,7 @@ def test_a_bad_sim_mode_is_one_line_and_exit_2(tmp_path):
     assert not (tmp_path / "x").exists()
 
 
+@pytest.mark.slow
 def test_a_killed_sim_run_resumes_to_the_same_episodes(tmp_path):
     """SIGKILL mid-run, then --resume: the journal's sim rows are accepted as they are (their statuses and
     a path's success inside the band), and the result equals the uninterrupted run apart from the times."""

@@ -164,6 +164,7 @@ def test_the_time_protocol_budget_is_part_of_the_verdict(tmp_path, capsys):
     assert rc == 1 and "past the 0.5 ms budget" in text
 
 
+@pytest.mark.slow
 def test_a_library_without_an_answer_leaves_the_answer_empty(tmp_path, capsys):
     """rtb-lm keeps no iterate when it fails: its failed rows have no answer and no errors, and verify
     accepts them as failures only."""

@@ -82,6 +82,7 @@ def test_appends_go_only_to_a_regular_file(tmp_path):
     assert (tmp_path / "log").read_text() == "a\nb\n"
 
 
+@pytest.mark.slow
 def test_bench_csv_over_a_device_fifo_or_link_is_refused_before_measuring(tmp_path):
     """``ikbench bench --csv PATH`` with a FIFO or a link at PATH: one line, exit 2, and PATH as it was."""
     for name, p in _kinds(tmp_path).items():

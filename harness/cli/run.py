@@ -203,7 +203,7 @@ def run_config(args):
     if args.budget_ms is not None and protocol != "time":
         raise InputError(f"--budget-ms is for --protocol time, not {protocol}")
     if args.quick and args.n is not None:
-        raise InputError("--quick sets n=20; do not combine it with --n")
+        raise InputError(f"--quick sets n={config.QUICK_N}; do not combine it with --n")
     config.load_plugins()
     if args.file_robots is not None:
         refs, fixed = args.file_robots

@@ -20,7 +20,7 @@ DEFAULT_N = 200
 # when named: the suites draw their near-singular and unreachable targets for a ball-shaped
 # workspace around the shoulder, which a rail or a SCARA does not have.
 DEFAULT_ROBOTS = ("iiwa7", "panda", "planar2", "planar3", "ur5e")
-QUICK_N = 20
+QUICK_N = 10  # a smoke run: about a minute on 2 cores with the core install, compile included
 # Episodes per robot x solver x sim suite when --n is not given: an episode is a closed-loop run of
 # 40-200 control periods, each a solve and a physics period, so a sim suite holds fewer trials.
 DEFAULT_SIM_N = 8
@@ -56,11 +56,11 @@ TOLERANCES = {"default": DEFAULT_TOL,
 STRICT_TOL = TOLERANCES["strict"]
 PROTOCOLS = ("single", "searches", "time")
 DEFAULT_PROTOCOL = "searches"
-# Searches per target. The Robotics Toolbox's default is 100, but the default run (every solver on
-# five arms, n=200) must finish in about ten minutes on two cores: solve time is spent on the
-# targets a method fails, each of which costs every search, and at 100 a quick run (n=20) took
-# 434 s of solve time against 85 s at 10. --searches 100 gives the Toolbox's budget.
-DEFAULT_SEARCHES = 10
+# Searches per target. 30 is the fewest at which the numerical lm-fast passes pose and limits on at
+# least 99.9% of the reachable targets of every built-in arm and of pybullet_data's xArm6 and Franka
+# Panda at the default tolerance (10 leave the Panda at 99.0%). Solve time is spent on the targets a
+# method fails, each of which costs every search. --searches 100 gives the Robotics Toolbox's budget.
+DEFAULT_SEARCHES = 30
 DEFAULT_BUDGET_MS = 5.0  # TRAC-IK's time budget per target
 PLUGINS_ENV = "IKBENCH_PLUGINS"
 ENTRY_POINT_GROUP = "ikbench.solvers"
