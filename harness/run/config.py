@@ -15,7 +15,11 @@ from ..task import suites
 from ..values import nonneg_int, positive_float, positive_int
 from .specs import RobotRef, SolverSpec, parse_robot, parse_solver, unique_labels, unique_solvers
 
-DEFAULT_N = 200
+# Trials per robot x solver x suite. The default run (every solver on the five default arms, 30 searches
+# a target) must fit in about ten minutes on two cores: a failed target costs every search, and at 200
+# it took some 32 minutes. --n 200 or more for figures to compare (the Wilson interval of 40 trials is
+# some 10-15 points wide).
+DEFAULT_N = 40
 # The arms of the default run. gen3, ur5e-rail and scara (continuous and prismatic joints) run
 # when named: the suites draw their near-singular and unreachable targets for a ball-shaped
 # workspace around the shoulder, which a rail or a SCARA does not have.
