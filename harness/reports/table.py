@@ -91,8 +91,9 @@ def report(run_dir) -> str:
     head = (f"run {d.path}: seed {meta.arg('seed', '?')}, {n}start {meta.arg('start', '?')}, "
             f"tol_pos {meta.arg('tol_pos', '?')} m, tol_rot {meta.arg('tol_rot', '?')} rad, protocol {protocol}, "
             f"at most {cap} iterations a search, every solver from the same starts; "
-            f"success = pose within tolerance and q inside the limits; times of the successes (fail ms: of the "
-            f"failures)")
+            f"success = pose within tolerance and q inside the limits"
+            f"{'' if meta.arg('allow_collisions', True) else ', free of collisions where the robot has a model'}; "
+            f"times of the successes (fail ms: of the failures)")
     notes = [safe(f"skipped {s.get('solver')} on {s.get('robot')}: {s.get('reason')}") for s in meta.skipped]
     if meta.arg("sim_n") is not None:
         head += (f"; sim suites: {meta.arg('sim_n')} episodes, {meta.arg('sim', '?')} mode, "
