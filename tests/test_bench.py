@@ -90,12 +90,13 @@ def test_bench_prints_own_kernel_and_analytic_lines_with_wilson_and_p99(ur5e_run
 
 
 def test_bench_goal_check_prints_a_verdict_per_goal_and_arm(ur5e_run):
-    """The goal check ends the output: lm-fast's success and the median of analytic's all-solutions call (its
-    solve's and kernel's beside), each met or not met with its figures and the n it rests on; the rtb ratio
-    not checked when rtb-lm direct was not measured."""
+    """The goal check ends the output: lm-fast's success, the median of analytic's all-solutions call (its
+    solve's and kernel's beside) and the batch's 2-thread scaling, each met or not met with its figures and
+    the n it rests on; the rtb ratio not checked when rtb-lm direct was not measured."""
     res, out = ur5e_run
     tail = out.split("goals (benchmark figures of this run on this machine):\n")[1].splitlines()
-    assert len(tail) == 3 and all(t.startswith("ur5e ") for t in tail)
+    threads = 2 in (res["robots"]["ur5e"].get("batch") or {}).get("threads", {})
+    assert len(tail) == 3 + threads and all(t.startswith("ur5e ") for t in tail)
     verdicts = [t[9:21].strip() for t in tail]
     assert verdicts[0] == "not checked" and "rtb-lm direct not measured" in tail[0]
     f = res["robots"]["ur5e"]["lines"]["lm-fast"]
@@ -103,7 +104,10 @@ def test_bench_goal_check_prints_a_verdict_per_goal_and_arm(ur5e_run):
     assert f"{100 * f.success:.2f}%" in tail[1] and "(n=40; the goal asks for 10000)" in tail[1]
     lines = res["robots"]["ur5e"]["lines"]
     a = lines["analytic solutions"]
-    assert verdicts[2] == ("met" if a.median <= 5e-6 else "not met") and f"{a.median * 1e6:.1f} us (" in tail[2]
+    assert verdicts[2] == ("met" if a.median <= 2e-6 else "not met") and f"{a.median * 1e6:.1f} us (" in tail[2]
+    if threads:
+        two = res["robots"]["ur5e"]["batch"]["threads"][2]["vs_1"]
+        assert verdicts[3] == ("met" if two >= 1.8 else "not met") and f"{two:.2f}x" in tail[3]
     assert f"solve {lines['analytic'].median * 1e6:.1f} us, kernel {lines['analytic kernel'].median * 1e6:.1f} us" in tail[2]
 
 

@@ -12,6 +12,7 @@ import pytest
 
 import faulty_solvers  # the test solvers: registered by the fixture below; subprocesses get IKBENCH_PLUGINS
 from harness import cli
+from harness.run import config
 
 TESTS = Path(__file__).resolve().parent
 IKBENCH = [sys.executable, "-m", "harness.cli"]
@@ -56,7 +57,7 @@ def test_run_quick_in_a_subprocess_exits_0_and_writes_the_three_files(quick_run)
     for name in ("trials.csv", "summary.csv", "run.json"):
         assert (out / name).is_file()
     meta = json.loads((out / "run.json").read_text())
-    assert meta["args"]["n"] == 20 and meta["status"] == "complete"
+    assert meta["args"]["n"] == config.QUICK_N == 10 and meta["status"] == "complete"
     assert "robot" in p.stdout.splitlines()[1] and "success %" in p.stdout
     assert "Traceback" not in p.stderr
 
