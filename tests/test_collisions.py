@@ -226,7 +226,8 @@ def test_allow_collisions_restores_the_old_figures(tmp_path):
     out = tmp_path / "run"
     run(RunConfig(robots=("panda", "ur5e", "planar3"), solvers=("lm-fast", "dls"),
                   suites=("reachable", "near-singular", "unreachable", "trajectory", "sim-reach"), n=3, sim_n=2,
-                  sim="dynamic", realtime=False, workers=2, allow_collisions=True), out, progress=False)
+                  sim="dynamic", realtime=False, searches=10, workers=2, allow_collisions=True), out,
+        progress=False)  # the budget the old run was made with
     old = list(csv.DictReader(open(PRE)))
     new = list(csv.DictReader(open(out / "trials.csv")))
     assert len(old) == len(new)
