@@ -432,6 +432,12 @@ class Robot:
         self._collision_spec = (spec, notes)
         return self._collision_spec
 
+    def forget_collision_models(self) -> None:
+        """Drop the collision models and geometry made so far (each holds MuJoCo buffers and refers back to
+        the robot); the next :meth:`collision_model` makes them again."""
+        self._collision_models = {}
+        self._collision_spec = None
+
     def collision_model(self, scene=None):
         """The :class:`robots.collision.CollisionModel` of the robot (and of ``scene``, a
         :class:`robots.collision.Scene`), made once per scene. Pairs are excluded by the model's own

@@ -278,10 +278,13 @@ class ReachEnv(gym.Env):
         return self._renderer.render()
 
     def close(self):
-        """Free the renderer, and what the suites cached on a robot the env loaded itself (a reference cycle that
-        held MuJoCo's buffers until a late garbage collection: 130 to 225 MiB over 1,200 make, reset, close)."""
+        """Free the renderer, and what the suites and the collision models cached on a robot the env loaded
+        itself (reference cycles that held MuJoCo's buffers until a late garbage collection: 130 to 225 MiB
+        over 1,200 make, reset, close)."""
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
         if self._own_robot:
             suites.forget(self.robot)
+            self.robot.forget_collision_models()
+            self.collision = self.task.collision = None
