@@ -67,7 +67,11 @@ def table(run: Path, suite: str = "reachable", note: str = "") -> str:
         f"{tol}, protocol `{args.get('protocol')}` ({args.get('searches')} searches), on "
         f"{machine.get('cpu', 'an unnamed CPU')} ({machine.get('cores', '?')} cores), ikbench "
         f"{((meta.get('git') or {}).get('commit') or 'unknown')[:12]}. Success: the pose within tolerance and q inside the "
-        "limits (the harness's FK re-check); time: the median per solve of the successes. Families: "
+        "limits (the harness's FK re-check)"
+        + ("" if args.get("allow_collisions", True) else ", and the answer free of collisions with the arm itself "
+           "where its model has collision geometry (its URDF's <collision> elements or MJCF geoms, its SRDF's "
+           "disabled pairs)")
+        + "; time: the median per solve of the successes. Families: "
         + ", ".join(f"{s} {families.get(s, '')}".strip() for s in solvers) + ".",
         "",
         *lines,
