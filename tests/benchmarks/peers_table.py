@@ -6,7 +6,7 @@ Usage (from the repository root)::
 
 Per robot x solver of each run (every suite of it): its family, n, success (pose, limits and no collision)
 with its 95 % Wilson interval, the success without the collision part (pose and limits: the rate under
---allow-collisions on the same targets), the share of answers in collision, the pose-only rate, the median searches, the median, p95 and p99 time of the
+--allow-collisions on the same targets; a late answer of the time protocol is no success either way), the share of answers in collision, the pose-only rate, the median searches, the median, p95 and p99 time of the
 successful solves and the median time of the failed ones (a trial's time is the solver's calls over
 its searches). Rows sorted by robot, then success. The header line names the run's protocol, its
 per-search cap, tolerances, seed and n, from run.json.
@@ -59,7 +59,8 @@ def table(run_dir: str) -> str:
         k = sum(r["success"] == "1" for r in rs)
         lo, hi = wilson(k, n)
         pose = sum(r["pose_ok"] == "1" for r in rs) / n
-        free = sum(r["pose_ok"] == "1" and float(r["limit_violation"] or 0) <= LIMIT_TOL for r in rs) / n
+        free = sum(r["pose_ok"] == "1" and r["status"] != "over_budget" and float(r["limit_violation"] or 0) <= LIMIT_TOL
+                   for r in rs) / n
         checked = [r for r in rs if r.get("collision_ok", "") != ""]
         hit = f"{100 * sum(r['collision_ok'] == '0' for r in checked) / len(checked):.1f}%" if checked else "-"
         t = np.array([float(r["time_s"]) for r in rs if r["time_s"] != "" and r["success"] == "1"])
