@@ -200,7 +200,9 @@ def check_list(p, out):
 
 def check_quick(p, out):
     got = {(r["robot"], r["solver"], r["suite"], r["n"]) for r in rows(out / "summary.csv")}
-    assert got == {("planar2", "dls", s, "20") for s in ("reachable", "near-singular", "unreachable")}
+    from harness.run import config
+
+    assert got == {("planar2", "dls", s, str(config.QUICK_N)) for s in ("reachable", "near-singular", "unreachable")}
 
 
 def check_report(p, out):
@@ -286,7 +288,7 @@ def check_collisions(p, out):
 # run here, and what is checked. "{out}" is a fresh directory; "<stamp>" a small finished run.
 COVERED = {
     "ikbench list": ((), check_list, False),
-    # The full quick run is a minute on 2 cores (.ci/run runs it as written); here on one robot and solver.
+    # The full quick run takes minutes on 2 cores (.ci/run runs it as written); here on one robot and solver.
     "ikbench run --quick": (("--robots", "planar2", "--solvers", "dls", "--no-progress", "--out", "{out}"),
                             check_quick, False),
     f"ikbench report {STAMP}": ((), check_report, False),
@@ -350,9 +352,12 @@ def test_readme_plugin_command_benchmarks_the_example_solver(tmp_path):
     out = tmp_path / "plugin"
     run(PLUGIN_COMMAND, "--out", str(out), "--no-progress")
     trials = [r for r in rows(out / "trials.csv") if r["solver"] == "my-solver"]
-    assert len(trials) == 3 * 20  # --quick: 20 trials per suite
+    from harness.run import config
+
+    n = config.QUICK_N
+    assert len(trials) == 3 * n  # --quick: QUICK_N trials per suite
     assert all(r["status"] in ("converged", "max_iters", "singular") and not r["error"] for r in trials)
-    rate = {s: sum(r["success"] == "1" for r in trials if r["suite"] == s) / 20
+    rate = {s: sum(r["success"] == "1" for r in trials if r["suite"] == s) / n
             for s in ("reachable", "near-singular", "unreachable")}
     assert rate["reachable"] >= 0.25 and rate["near-singular"] >= 0.25, rate
     assert rate["unreachable"] == 0.0
