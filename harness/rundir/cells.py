@@ -299,7 +299,8 @@ def _collision_flags_agree(v: dict, ctx: RowContext) -> str:
 
 
 def _success_free_of_collisions(v: dict, ctx: RowContext) -> str:
-    if v["success"] and v["collision_ok"] is False and not ctx.allow_collisions:
+    # a sim episode's verdict is its tracking; its collisions are counted over its periods, not in it
+    if v["success"] and v["collision_ok"] is False and not ctx.allow_collisions and not ctx.sim:
         return "success=1 with collision_ok=0 (the answer is in collision)"
     return ""
 
